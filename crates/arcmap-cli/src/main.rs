@@ -1,0 +1,2 @@
+//! The `arcmap` command (in progress).
+fn main() {}

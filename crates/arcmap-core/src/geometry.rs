@@ -1,0 +1,120 @@
+//! Plain 2-D geometry in the world frame (metres; x right, y up).
+
+use serde::{Deserialize, Serialize};
+
+/// A point in the world frame, metres.
+pub type Point2 = nalgebra::Point2<f64>;
+/// A displacement in the world frame, metres.
+pub type Vector2 = nalgebra::Vector2<f64>;
+
+/// A straight line segment from `a` to `b`: a reflecting surface.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// One end, metres.
+    pub a: Point2,
+    /// The other end, metres.
+    pub b: Point2,
+}
+
+impl Segment {
+    /// A segment between two points given as `(x, y)` in metres.
+    pub fn new(a: (f64, f64), b: (f64, f64)) -> Self {
+        Segment {
+            a: Point2::new(a.0, a.1),
+            b: Point2::new(b.0, b.1),
+        }
+    }
+
+    /// Length in metres.
+    pub fn length(&self) -> f64 {
+        (self.b - self.a).norm()
+    }
+
+    /// The point of the segment nearest to `p`.
+    pub fn closest_point(&self, p: &Point2) -> Point2 {
+        let d = self.b - self.a;
+        let len2 = d.norm_squared();
+        if len2 == 0.0 {
+            return self.a;
+        }
+        let t = ((p - self.a).dot(&d) / len2).clamp(0.0, 1.0);
+        self.a + d * t
+    }
+
+    /// Distance in metres from `p` to the segment.
+    pub fn distance_to(&self, p: &Point2) -> f64 {
+        (p - self.closest_point(p)).norm()
+    }
+}
+
+/// An axis-aligned box, metres. Used for world bounds and solid wall blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Aabb {
+    /// Lower-left corner.
+    pub min: Point2,
+    /// Upper-right corner.
+    pub max: Point2,
+}
+
+impl Aabb {
+    /// A box from its lower-left and upper-right corners, `(x, y)` in metres.
+    pub fn new(min: (f64, f64), max: (f64, f64)) -> Self {
+        Aabb {
+            min: Point2::new(min.0, min.1),
+            max: Point2::new(max.0, max.1),
+        }
+    }
+
+    /// Width (x extent), metres.
+    pub fn width(&self) -> f64 {
+        self.max.x - self.min.x
+    }
+
+    /// Height (y extent), metres.
+    pub fn height(&self) -> f64 {
+        self.max.y - self.min.y
+    }
+
+    /// Whether `p` lies inside or on the box.
+    pub fn contains(&self, p: &Point2) -> bool {
+        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
+    }
+}
+
+/// Wraps an angle to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut w = a.rem_euclid(two_pi);
+    if w > std::f64::consts::PI {
+        w -= two_pi;
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_angle_lands_in_half_open_interval() {
+        for k in -20..20 {
+            let a = k as f64 * 0.7;
+            let w = wrap_angle(a);
+            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
+            assert!(
+                ((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9
+                    || ((a - w) / std::f64::consts::TAU).fract().abs() > 1.0 - 1e-9
+            );
+        }
+    }
+
+    #[test]
+    fn closest_point_clamps_to_ends() {
+        let s = Segment::new((0.0, 0.0), (1.0, 0.0));
+        assert_eq!(
+            s.closest_point(&Point2::new(2.0, 1.0)),
+            Point2::new(1.0, 0.0)
+        );
+        assert!((s.distance_to(&Point2::new(0.5, 0.3)) - 0.3).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,46 @@
+//! # arcmap-core
+//!
+//! Everything needed to turn ultrasonic echoes into maps, with no simulation
+//! and no command-line concerns, so that a robot can embed it:
+//!
+//! - the echo model ([`Echo`], [`EchoSet`], [`Scenario`]) and its MCAP log
+//!   format ([`echolog`]);
+//! - arcs ([`Arc`]) and the dense `u16` vote grid ([`VoteGrid`]);
+//! - the five processors of the thesis, one module each: voting and
+//!   thresholding ([`vt`]), morphological processing ([`mp`]), directional
+//!   maximum ([`dm`]), arc-transversal median ([`atm`]) and Bayesian update
+//!   ([`bu`]), behind one entry point ([`process`]);
+//! - the success measures ([`metrics`]).
+//!
+//! Units are SI throughout (metres, radians, seconds); the world frame has x
+//! right, y up and bearings counter-clockwise from +x.
+
+pub mod arc;
+pub mod atm;
+pub mod bu;
+pub mod dm;
+pub mod echo;
+pub mod echolog;
+pub mod geometry;
+pub mod grid;
+pub mod map;
+pub mod metrics;
+pub mod morphology;
+pub mod mp;
+pub mod process;
+pub mod scenario;
+pub mod sensor;
+pub mod vt;
+pub mod world;
+
+pub use arc::{Arc, ArcOptions};
+pub use echo::{Echo, EchoSet, Firing, PairPose};
+pub use geometry::{Aabb, Point2, Segment, Vector2};
+pub use grid::{GridSpec, VoteGrid};
+pub use map::Map;
+pub use scenario::{PlannerKind, Scenario};
+pub use sensor::SensorParams;
+pub use world::World;
+
+/// The version of arcmap that wrote a log or a report.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

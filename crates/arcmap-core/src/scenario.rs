@@ -1,0 +1,59 @@
+//! What produced an echo set: world, planner, sensor, seed and the poses
+//! measured at. Stored in the echo log so that a log is self-describing.
+
+use crate::echo::PairPose;
+use crate::geometry::Point2;
+use crate::sensor::SensorParams;
+use crate::world::World;
+use serde::{Deserialize, Serialize};
+
+/// The motion planner that chose the measurement poses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PlannerKind {
+    /// Rule-based wall following, thesis Appendix B (`wf`).
+    WallFollowing,
+    /// Tracing the generalized Voronoi diagram, thesis section 4.2 (`vd`).
+    VoronoiTracing,
+    /// The three sweeping rows of pairs of example 1, section 3.1 (`rows`).
+    SweepingRows,
+    /// The angular scanner of example 2, section 3.1 (`scanner`): poses on a
+    /// circle about `centre`, looking inward.
+    AngularScanner {
+        /// Centre of the scanning circle, metres.
+        centre: Point2,
+    },
+    /// Poses given by the user; no planner.
+    Given,
+}
+
+impl PlannerKind {
+    /// The short name used on the command line and in reports.
+    pub fn short_name(&self) -> &'static str {
+        match self {
+            PlannerKind::WallFollowing => "wf",
+            PlannerKind::VoronoiTracing => "vd",
+            PlannerKind::SweepingRows => "rows",
+            PlannerKind::AngularScanner { .. } => "scanner",
+            PlannerKind::Given => "given",
+        }
+    }
+}
+
+/// Everything about how an echo set was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scenario {
+    /// The world the echoes came from (its reflecting segments, its true
+    /// walls for scoring, and how maps of it are scored).
+    pub world: World,
+    /// The planner that chose the poses.
+    pub planner: PlannerKind,
+    /// The sensor's parameters.
+    pub sensor: SensorParams,
+    /// The seed of every random draw of the simulation.
+    pub seed: u64,
+    /// The arcmap version that made the set.
+    pub arcmap_version: String,
+    /// The poses of the pair, in measurement order.
+    pub poses: Vec<PairPose>,
+}

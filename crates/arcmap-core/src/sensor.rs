@@ -1,0 +1,79 @@
+//! Parameters of the simulated (or real) transducer pair.
+//!
+//! This is plain data, stored in every echo log; the physics that uses it
+//! lives in `arcmap-sim`. Defaults are the thesis's values (section 2.3,
+//! Appendix A and the MATLAB `pulser`); where the text and the code
+//! disagree, the field's doc says which one is the default and why.
+
+use serde::{Deserialize, Serialize};
+
+/// The transducer pair and its echo-detection chain.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SensorParams {
+    /// Centre-to-centre separation of the two transducers, metres (9 cm).
+    pub separation: f64,
+    /// Half-beamwidth theta_0, radians (12.5 degrees, Polaroid 6500).
+    pub half_beamwidth: f64,
+    /// Resonance frequency f_0, hertz (49.4 kHz).
+    pub frequency: f64,
+    /// Speed of sound c, metres per second (343.3 m/s at 293 K).
+    pub speed_of_sound: f64,
+    /// Near-field limit r_min, metres (5.7 cm).
+    pub r_min: f64,
+    /// Aperture radius a, metres (2 cm).
+    pub aperture_radius: f64,
+    /// Angular step between the rays that model the beam, radians. The text
+    /// says 0.5 degrees; the code's `0.01/pi*180` over a radian range is a
+    /// slip. Default: 0.5 degrees.
+    pub ray_step: f64,
+    /// Sampling period of the received signal, seconds (1 us, `pulser`).
+    pub sample_period: f64,
+    /// Length of the recorded signal after each firing, seconds (47 ms,
+    /// `pulser`; about 8 m of path).
+    pub record_length: f64,
+    /// Standard deviation of the Gaussian envelope, seconds. The code's
+    /// `exp(-(t-t_d)^2/tao)` with `tao = 2e-9` s^2 means sigma = 31.6 us; the
+    /// text's 1 ms would make a pulse fifty cycles wide. Default: the code's.
+    pub envelope_sigma: f64,
+    /// Delay t_d from the start of the echo to the envelope peak, seconds.
+    /// The code uses 110 us; the text 3/f_0 = 60.7 us. Default: the code's,
+    /// which the thesis's maps were made with.
+    pub envelope_delay: f64,
+    /// Number of samples of the modelled pulse (220 in `pulser`).
+    pub pulse_samples: u32,
+    /// Peak amplitude A_max of an on-axis echo at r_min. `pulser` sets 35 and
+    /// then reuses the variable as a loop index (a slip that makes the
+    /// amplitude grow with the sample index); the intended constant is used.
+    pub amplitude: f64,
+    /// Standard deviation of the additive white Gaussian noise (5e-3).
+    pub noise_std: f64,
+    /// Detection threshold of simple thresholding (2.75e-2, about 5.5 noise
+    /// standard deviations).
+    pub threshold: f64,
+    /// Time between two firings, seconds; only used to time-stamp echoes.
+    pub firing_interval: f64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        SensorParams {
+            separation: 0.09,
+            half_beamwidth: 12.5_f64.to_radians(),
+            frequency: 49.4e3,
+            speed_of_sound: 343.3,
+            r_min: 0.057,
+            aperture_radius: 0.02,
+            ray_step: 0.5_f64.to_radians(),
+            sample_period: 1e-6,
+            record_length: 0.047,
+            envelope_sigma: (2e-9_f64 / 2.0).sqrt(),
+            envelope_delay: 1.1e-4,
+            pulse_samples: 220,
+            amplitude: 35.0,
+            noise_std: 5e-3,
+            threshold: 2.75e-2,
+            firing_interval: 0.05,
+        }
+    }
+}
