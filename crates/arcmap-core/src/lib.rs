@@ -28,6 +28,7 @@ pub mod metrics;
 pub mod morphology;
 pub mod mp;
 pub mod process;
+pub mod raster;
 pub mod scenario;
 pub mod sensor;
 pub mod vt;

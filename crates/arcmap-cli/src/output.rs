@@ -1,0 +1,1 @@
+//! Writing outputs atomically (in progress).
