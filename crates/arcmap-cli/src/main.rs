@@ -6,6 +6,7 @@
 
 mod inspect;
 mod output;
+mod picture;
 mod process;
 mod reproduce;
 mod simulate;
