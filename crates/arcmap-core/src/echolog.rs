@@ -1,1 +1,803 @@
-//! (in progress)
+//! The echo log: an [`EchoSet`] as an [MCAP](https://mcap.dev/spec) file.
+//!
+//! The thesis has no file format (its MATLAB keeps echoes in workspace
+//! variables); this is arcmap's own, chosen so that third-party tools
+//! (Foxglove, the Python `mcap` package) can open a log without arcmap.
+//! `docs/echo-log.md` is the full specification; in short:
+//!
+//! - one channel, topic [`ECHO_TOPIC`] (`/arcmap/echoes`), message encoding
+//!   `json`, with a schema of encoding `jsonschema` ([`ECHO_SCHEMA`]) that
+//!   describes one echo message;
+//! - one message per echo, in the set's order; `sequence` is the echo's index,
+//!   `log_time` and `publish_time` are the echo's `time` in nanoseconds
+//!   (negative times are clamped to 0 there; the JSON `time` is exact);
+//! - the scenario as one Metadata record named [`SCENARIO_METADATA`]
+//!   (`arcmap.scenario`) with the full scenario JSON under `scenario` and
+//!   readable copies of the world name, planner, seed, arcmap version, format
+//!   version and counts, written before any message so a streaming reader
+//!   knows the world first.
+//!
+//! Choices:
+//! - Chunked, uncompressed (compression is set off explicitly, so enabling a
+//!   compression feature of the `mcap` crate elsewhere cannot change the
+//!   bytes). Files and streams go through one writer path (`NoSeek` with
+//!   seeking disabled), so a log written to a file and one written to a pipe
+//!   are the same bytes; nothing depends on the clock.
+//! - Numbers are written with serde_json's shortest round-trip form and read
+//!   with its `float_roundtrip` parser, so `read(write(set)) == set` exactly:
+//!   processing a log gives the same map as processing the set in memory.
+//! - Reading is streaming (a sans-io reader fed in bounded pieces), so a
+//!   corrupt length field cannot make the reader allocate more than the input
+//!   holds, and `stdin` works. CRCs of chunks, data and summary are checked.
+//! - Messages on other topics are skipped, so a log may carry more than
+//!   arcmap's channel; a log without the channel or the scenario is refused.
+
+use crate::echo::{Echo, EchoSet, Firing};
+use crate::geometry::Point2;
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::{Read, Write};
+use std::path::Path;
+
+/// Topic of the echo channel.
+pub const ECHO_TOPIC: &str = "/arcmap/echoes";
+/// Name of the echo schema.
+pub const ECHO_SCHEMA_NAME: &str = "arcmap.Echo";
+/// Name of the Metadata record that holds the scenario.
+pub const SCENARIO_METADATA: &str = "arcmap.scenario";
+/// Version of the log format this module writes and reads. Raised when a
+/// change would make old readers misread new logs.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The JSON Schema (draft 2020-12) of one echo message.
+pub const ECHO_SCHEMA: &str = r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "arcmap.Echo",
+  "description": "One registered echo: the first echo one transducer of the pair received after one firing. World frame: x right, y up, metres; angles in radians counter-clockwise from +x.",
+  "type": "object",
+  "properties": {
+    "time": { "type": "number", "description": "Time the pulse was transmitted, seconds from the start of the run." },
+    "pair_id": { "type": "integer", "minimum": 0, "description": "Index of the pair pose (scenario.poses) this echo was measured at." },
+    "firing": { "type": "string", "enum": ["aa", "ab", "ba", "bb"], "description": "Transmitter and receiver: aa and bb monostatic, ab and ba bistatic (a transmits, b receives; b transmits, a receives)." },
+    "transmitter": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Position [x, y] of the transmitting transducer, metres." },
+    "receiver": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Position [x, y] of the receiving transducer, metres (equal to the transmitter for aa and bb)." },
+    "pair_position": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Position [x, y] of the centre of the pair, metres." },
+    "bearing": { "type": "number", "description": "Line of sight of the pair, radians counter-clockwise from +x." },
+    "half_beamwidth": { "type": "number", "exclusiveMinimum": 0, "description": "Half-beamwidth of the transducers, radians." },
+    "path_length": { "type": "number", "exclusiveMinimum": 0, "description": "Measured path length transmitter -> reflector -> receiver, metres (speed of sound times time of flight)." },
+    "range": { "type": "number", "description": "path_length / 2, metres: the range of a monostatic echo, the semi-major axis of a bistatic one. Informative; readers use path_length." }
+  },
+  "required": ["time", "pair_id", "firing", "transmitter", "receiver", "pair_position", "bearing", "half_beamwidth", "path_length"]
+}"#;
+
+/// Why an echo log could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum EchoLogError {
+    /// Reading or writing the underlying file or stream failed.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// The input does not start with the MCAP magic bytes.
+    #[error("not an MCAP file: {0}")]
+    NotMcap(String),
+    /// The input is an MCAP file but ends early or fails its checks.
+    #[error("the MCAP file is truncated or corrupt: {0}")]
+    Corrupt(String),
+    /// A well-formed MCAP file that is not an arcmap echo log.
+    #[error("an MCAP without arcmap echoes: {0}")]
+    NotAnEchoLog(String),
+    /// The log was written by a newer (or unknown) version of the format.
+    #[error(
+        "unsupported echo-log format version '{found}' (this arcmap reads version {supported})"
+    )]
+    UnsupportedVersion {
+        /// The version found in the log.
+        found: String,
+        /// The version this build reads.
+        supported: u32,
+    },
+    /// The scenario metadata is missing a key or does not parse.
+    #[error("invalid scenario metadata: {0}")]
+    InvalidScenario(String),
+    /// An echo message does not parse or fails [`Echo::validate`].
+    #[error("echo message {index}: {reason}")]
+    InvalidEcho {
+        /// 0-based index of the echo message in the log (its `sequence`
+        /// for logs written by arcmap).
+        index: usize,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The set cannot be written (e.g. an invalid echo, too many echoes).
+    #[error("cannot write the echo log: {0}")]
+    Unwritable(String),
+}
+
+/// One echo message as it is stored: its own type, so that the log format
+/// does not change when [`Echo`] gains a field.
+#[derive(Debug, Serialize, Deserialize)]
+struct EchoMessage {
+    time: f64,
+    pair_id: u32,
+    firing: Firing,
+    transmitter: [f64; 2],
+    receiver: [f64; 2],
+    pair_position: [f64; 2],
+    bearing: f64,
+    half_beamwidth: f64,
+    path_length: f64,
+    #[serde(default, skip_deserializing)]
+    range: f64,
+}
+
+impl EchoMessage {
+    fn from_echo(e: &Echo) -> Self {
+        EchoMessage {
+            time: e.time,
+            pair_id: e.pair_id,
+            firing: e.firing,
+            transmitter: [e.transmitter.x, e.transmitter.y],
+            receiver: [e.receiver.x, e.receiver.y],
+            pair_position: [e.pair_position.x, e.pair_position.y],
+            bearing: e.bearing,
+            half_beamwidth: e.half_beamwidth,
+            path_length: e.path_length,
+            range: e.range(),
+        }
+    }
+
+    fn into_echo(self) -> Echo {
+        let p = |a: [f64; 2]| Point2::new(a[0], a[1]);
+        Echo {
+            time: self.time,
+            pair_id: self.pair_id,
+            firing: self.firing,
+            transmitter: p(self.transmitter),
+            receiver: p(self.receiver),
+            pair_position: p(self.pair_position),
+            bearing: self.bearing,
+            half_beamwidth: self.half_beamwidth,
+            path_length: self.path_length,
+        }
+    }
+}
+
+fn mcap_write_error(e: mcap::McapError) -> EchoLogError {
+    match e {
+        mcap::McapError::Io(io) => EchoLogError::Io(io),
+        other => EchoLogError::Unwritable(other.to_string()),
+    }
+}
+
+/// The Metadata record of a scenario: the full JSON and readable keys.
+fn scenario_metadata(set: &EchoSet) -> Result<BTreeMap<String, String>, EchoLogError> {
+    let s = &set.scenario;
+    let json = serde_json::to_string(s)
+        .map_err(|e| EchoLogError::Unwritable(format!("scenario does not serialise: {e}")))?;
+    let mut m = BTreeMap::new();
+    m.insert("scenario".to_string(), json);
+    m.insert("format_version".to_string(), FORMAT_VERSION.to_string());
+    m.insert("world".to_string(), s.world.name.clone());
+    m.insert("planner".to_string(), s.planner.short_name().to_string());
+    m.insert("seed".to_string(), s.seed.to_string());
+    m.insert("arcmap_version".to_string(), s.arcmap_version.clone());
+    m.insert("pose_count".to_string(), s.poses.len().to_string());
+    m.insert("echo_count".to_string(), set.echoes.len().to_string());
+    Ok(m)
+}
+
+/// Writes `set` as an echo log to a seekable output (a file).
+///
+/// The writer does not seek: the bytes are exactly those of
+/// [`write_echo_set_stream`], so a log is the same whether it went to a file
+/// or through a pipe. Every echo is checked with [`Echo::validate`] first, so
+/// arcmap never writes a log it would refuse to read.
+pub fn write_echo_set<W: Write + std::io::Seek>(set: &EchoSet, w: W) -> Result<(), EchoLogError> {
+    write_echo_set_stream(set, w)
+}
+
+/// Writes `set` as an echo log to a non-seekable output (stdout, a pipe, a
+/// `Vec<u8>`). Same bytes for the same set, every time.
+pub fn write_echo_set_stream<W: Write>(set: &EchoSet, w: W) -> Result<(), EchoLogError> {
+    for (index, e) in set.echoes.iter().enumerate() {
+        e.validate()
+            .map_err(|reason| EchoLogError::Unwritable(format!("echo {index}: {reason}")))?;
+    }
+    if u32::try_from(set.echoes.len()).is_err() {
+        return Err(EchoLogError::Unwritable(format!(
+            "{} echoes do not fit the 32-bit message sequence",
+            set.echoes.len()
+        )));
+    }
+    let metadata = scenario_metadata(set)?;
+
+    let out = std::io::BufWriter::new(w);
+    let options = mcap::WriteOptions::new()
+        .compression(None)
+        .profile("")
+        .library(format!("arcmap {}", crate::VERSION))
+        .disable_seeking(true);
+    let mut writer = options
+        .create(mcap::write::NoSeek::new(out))
+        .map_err(mcap_write_error)?;
+    writer
+        .write_metadata(&mcap::records::Metadata {
+            name: SCENARIO_METADATA.to_string(),
+            metadata,
+        })
+        .map_err(mcap_write_error)?;
+    let schema_id = writer
+        .add_schema(ECHO_SCHEMA_NAME, "jsonschema", ECHO_SCHEMA.as_bytes())
+        .map_err(mcap_write_error)?;
+    let channel_id = writer
+        .add_channel(schema_id, ECHO_TOPIC, "json", &BTreeMap::new())
+        .map_err(mcap_write_error)?;
+    let mut buf = Vec::with_capacity(512);
+    for (index, e) in set.echoes.iter().enumerate() {
+        buf.clear();
+        serde_json::to_writer(&mut buf, &EchoMessage::from_echo(e)).map_err(|err| {
+            EchoLogError::Unwritable(format!("echo {index} does not serialise: {err}"))
+        })?;
+        // `as` saturates: negative times become 0 ns, the JSON keeps them.
+        let ns = (e.time * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: index as u32,
+            log_time: ns,
+            publish_time: ns,
+        };
+        writer
+            .write_to_known_channel(&header, &buf)
+            .map_err(mcap_write_error)?;
+    }
+    writer.finish().map_err(mcap_write_error)?;
+    let mut out = writer.into_inner().into_inner();
+    out.flush()?;
+    Ok(())
+}
+
+/// Writes `set` to a new file at `path` (replacing one that exists). For
+/// outputs that must never be left half-written, write through a temporary
+/// file and rename it (the CLI does).
+pub fn write_echo_set_file(set: &EchoSet, path: impl AsRef<Path>) -> Result<(), EchoLogError> {
+    let f = std::fs::File::create(path)?;
+    write_echo_set(set, f)
+}
+
+/// What reading has found so far.
+#[derive(Default)]
+struct ReadState {
+    metadata: Option<BTreeMap<String, String>>,
+    /// Schema id -> encoding.
+    schemas: BTreeMap<u16, String>,
+    /// All channel ids seen, and which one is the echo channel.
+    channels: BTreeMap<u16, String>,
+    echo_channel: Option<u16>,
+    echoes: Vec<Echo>,
+}
+
+impl ReadState {
+    fn on_record(&mut self, record: mcap::records::Record<'_>) -> Result<(), EchoLogError> {
+        use mcap::records::Record;
+        match record {
+            Record::Metadata(m) if m.name == SCENARIO_METADATA => {
+                if self.metadata.is_some() {
+                    return Err(EchoLogError::InvalidScenario(format!(
+                        "more than one '{SCENARIO_METADATA}' metadata record"
+                    )));
+                }
+                check_format_version(&m.metadata)?;
+                self.metadata = Some(m.metadata);
+            }
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.encoding);
+            }
+            Record::Channel(c) => {
+                if c.topic == ECHO_TOPIC {
+                    if c.message_encoding != "json" {
+                        return Err(EchoLogError::NotAnEchoLog(format!(
+                            "channel {ECHO_TOPIC} has message encoding '{}', not 'json'",
+                            c.message_encoding
+                        )));
+                    }
+                    match self.echo_channel {
+                        Some(id) if id != c.id => {
+                            return Err(EchoLogError::NotAnEchoLog(format!(
+                                "more than one {ECHO_TOPIC} channel"
+                            )));
+                        }
+                        _ => self.echo_channel = Some(c.id),
+                    }
+                }
+                self.channels.insert(c.id, c.topic);
+            }
+            Record::Message { header, data } => {
+                if !self.channels.contains_key(&header.channel_id) {
+                    return Err(EchoLogError::Corrupt(format!(
+                        "message {} refers to channel {} before it is defined",
+                        header.sequence, header.channel_id
+                    )));
+                }
+                if Some(header.channel_id) == self.echo_channel {
+                    let index = self.echoes.len();
+                    let msg: EchoMessage =
+                        serde_json::from_slice(&data).map_err(|e| EchoLogError::InvalidEcho {
+                            index,
+                            reason: format!("not a valid echo message: {e}"),
+                        })?;
+                    let echo = msg.into_echo();
+                    echo.validate()
+                        .map_err(|reason| EchoLogError::InvalidEcho { index, reason })?;
+                    self.echoes.push(echo);
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Result<EchoSet, EchoLogError> {
+        let Some(echo_channel) = self.echo_channel else {
+            return Err(EchoLogError::NotAnEchoLog(format!(
+                "no {ECHO_TOPIC} channel"
+            )));
+        };
+        let Some(metadata) = self.metadata else {
+            return Err(EchoLogError::NotAnEchoLog(format!(
+                "no '{SCENARIO_METADATA}' metadata record"
+            )));
+        };
+        let _ = echo_channel;
+        let json = metadata.get("scenario").ok_or_else(|| {
+            EchoLogError::InvalidScenario("the metadata has no 'scenario' key".into())
+        })?;
+        let scenario: Scenario = serde_json::from_str(json).map_err(|e| {
+            EchoLogError::InvalidScenario(format!("'scenario' does not parse: {e}"))
+        })?;
+        if let Some(count) = metadata.get("echo_count") {
+            if count.parse::<usize>().ok() != Some(self.echoes.len()) {
+                return Err(EchoLogError::Corrupt(format!(
+                    "the scenario announces {count} echoes, the log holds {}",
+                    self.echoes.len()
+                )));
+            }
+        }
+        for (index, e) in self.echoes.iter().enumerate() {
+            if e.pair_id as usize >= scenario.poses.len() && !scenario.poses.is_empty() {
+                return Err(EchoLogError::InvalidEcho {
+                    index,
+                    reason: format!(
+                        "pair_id {} is not a pose of the scenario ({} poses)",
+                        e.pair_id,
+                        scenario.poses.len()
+                    ),
+                });
+            }
+        }
+        Ok(EchoSet {
+            scenario,
+            echoes: self.echoes,
+        })
+    }
+}
+
+fn check_format_version(m: &BTreeMap<String, String>) -> Result<(), EchoLogError> {
+    match m.get("format_version") {
+        None => Err(EchoLogError::InvalidScenario(
+            "the metadata has no 'format_version' key".into(),
+        )),
+        Some(v) if v.trim() == FORMAT_VERSION.to_string() => Ok(()),
+        Some(v) => Err(EchoLogError::UnsupportedVersion {
+            found: v.clone(),
+            supported: FORMAT_VERSION,
+        }),
+    }
+}
+
+/// Longest single record the reader accepts (a log of a room is well under
+/// a megabyte; this only guards against absurd lengths in corrupt files).
+const RECORD_LENGTH_LIMIT: usize = 1 << 30;
+/// Bytes asked of the input per read: the reader's requests are only hints,
+/// and a corrupt length must not turn into a huge allocation.
+const READ_PIECE: usize = 1 << 16;
+
+fn mcap_read_error(e: mcap::McapError, total: u64) -> EchoLogError {
+    use mcap::McapError as M;
+    match e {
+        M::BadMagic => EchoLogError::NotMcap("its first bytes are not the MCAP magic".into()),
+        M::UnexpectedEof if total == 0 => EchoLogError::NotMcap("the input is empty".into()),
+        M::UnexpectedEof if total < mcap::MAGIC.len() as u64 => {
+            EchoLogError::NotMcap(format!("the input is only {total} bytes long"))
+        }
+        M::UnexpectedEof => EchoLogError::Corrupt(format!(
+            "it ends in the middle of a record after {total} bytes"
+        )),
+        M::Io(io) => EchoLogError::Io(io),
+        other => EchoLogError::Corrupt(other.to_string()),
+    }
+}
+
+/// Reads an echo log from `r` to its end (a file, `stdin`, a byte slice).
+///
+/// Refuses, with a typed error: input that is not MCAP, a truncated or
+/// corrupt file (failed CRC, missing end), an MCAP without the echo channel
+/// or the scenario metadata, an unsupported format version, and any echo
+/// that fails [`Echo::validate`] (naming its index).
+pub fn read_echo_set<R: Read>(mut r: R) -> Result<EchoSet, EchoLogError> {
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_validate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_check_finishes_after_end_magic(true)
+            .with_record_length_limit(RECORD_LENGTH_LIMIT),
+    );
+    let mut state = ReadState::default();
+    let mut total: u64 = 0;
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| mcap_read_error(e, total))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let piece = reader.insert(need.clamp(1, READ_PIECE));
+                let n = loop {
+                    match r.read(piece) {
+                        Ok(n) => break n,
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                        Err(e) => return Err(EchoLogError::Io(e)),
+                    }
+                };
+                total += n as u64;
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                let record = mcap::parse_record(opcode, data)
+                    .map_err(|e| mcap_read_error(e, total))?
+                    .into_owned();
+                state.on_record(record)?;
+            }
+        }
+    }
+    state.finish()
+}
+
+/// Reads the echo log at `path`.
+pub fn read_echo_set_file(path: impl AsRef<Path>) -> Result<EchoSet, EchoLogError> {
+    let f = std::fs::File::open(path)?;
+    read_echo_set(std::io::BufReader::new(f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::PairPose;
+    use crate::geometry::{Aabb, Segment};
+    use crate::scenario::PlannerKind;
+    use crate::sensor::SensorParams;
+    use crate::world::{Scoring, World};
+
+    /// A hand-made set: a square room, four poses, a few echoes of every
+    /// firing kind with awkward floats.
+    fn sample_set() -> EchoSet {
+        let world = World {
+            name: "square".into(),
+            bounds: Aabb::new((0.0, 0.0), (2.0, 2.0)),
+            segments: vec![
+                Segment::new((0.0, 0.0), (2.0, 0.0)),
+                Segment::new((2.0, 0.0), (2.0, 2.0)),
+                Segment::new((2.0, 2.0), (0.0, 2.0)),
+                Segment::new((0.0, 2.0), (0.0, 0.0)),
+            ],
+            solids: vec![],
+            scoring: Scoring::None,
+        };
+        let sensor = SensorParams::default();
+        let poses: Vec<PairPose> = (0..4)
+            .map(|i| PairPose {
+                id: i,
+                position: Point2::new(0.5 + 0.1 * i as f64, 1.0 / 3.0),
+                bearing: std::f64::consts::PI / 7.0 * i as f64,
+                time: 0.2 * i as f64,
+            })
+            .collect();
+        let mut echoes = Vec::new();
+        for p in &poses {
+            for (k, f) in Firing::ALL.iter().enumerate() {
+                if (p.id as usize + k) % 5 == 4 {
+                    continue; // a missed firing
+                }
+                let a = Point2::new(p.position.x - 0.045, p.position.y);
+                let b = Point2::new(p.position.x + 0.045, p.position.y);
+                let (t, r) = match f {
+                    Firing::Aa => (a, a),
+                    Firing::Ab => (a, b),
+                    Firing::Ba => (b, a),
+                    Firing::Bb => (b, b),
+                };
+                echoes.push(Echo {
+                    time: p.time + 0.05 * k as f64,
+                    pair_id: p.id,
+                    firing: *f,
+                    transmitter: t,
+                    receiver: r,
+                    pair_position: p.position,
+                    bearing: p.bearing,
+                    half_beamwidth: sensor.half_beamwidth,
+                    path_length: 0.1 + 1.0 / (3.0 + k as f64) + 1e-17 * p.id as f64,
+                });
+            }
+        }
+        EchoSet {
+            scenario: Scenario {
+                world,
+                planner: PlannerKind::AngularScanner {
+                    centre: Point2::new(1.0, 1.0),
+                },
+                sensor,
+                seed: 42,
+                arcmap_version: crate::VERSION.to_string(),
+                poses,
+            },
+            echoes,
+        }
+    }
+
+    fn to_bytes(set: &EchoSet) -> Vec<u8> {
+        let mut v = Vec::new();
+        write_echo_set_stream(set, &mut v).unwrap();
+        v
+    }
+
+    #[test]
+    fn stream_roundtrip_is_exact() {
+        let set = sample_set();
+        let bytes = to_bytes(&set);
+        assert_eq!(&bytes[..8], mcap::MAGIC);
+        let back = read_echo_set(&bytes[..]).unwrap();
+        assert_eq!(back, set);
+        assert_eq!(back.missed_firings(), set.missed_firings());
+    }
+
+    #[test]
+    fn file_roundtrip_and_file_equals_stream() {
+        let set = sample_set();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("log.mcap");
+        write_echo_set_file(&set, &path).unwrap();
+        assert_eq!(read_echo_set_file(&path).unwrap(), set);
+        assert_eq!(std::fs::read(&path).unwrap(), to_bytes(&set));
+        // A seekable writer that is not a file gives the same bytes too.
+        let mut cur = std::io::Cursor::new(Vec::new());
+        write_echo_set(&set, &mut cur).unwrap();
+        assert_eq!(cur.into_inner(), to_bytes(&set));
+    }
+
+    #[test]
+    fn same_set_gives_identical_bytes() {
+        let set = sample_set();
+        assert_eq!(to_bytes(&set), to_bytes(&set.clone()));
+    }
+
+    #[test]
+    fn empty_set_roundtrips() {
+        let mut set = sample_set();
+        set.echoes.clear();
+        assert_eq!(read_echo_set(&to_bytes(&set)[..]).unwrap(), set);
+    }
+
+    #[test]
+    fn messages_carry_sequence_time_and_schema() {
+        let set = sample_set();
+        let bytes = to_bytes(&set);
+        let mut seen = 0;
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            assert_eq!(m.channel.topic, ECHO_TOPIC);
+            assert_eq!(m.channel.message_encoding, "json");
+            let schema = m.channel.schema.as_ref().unwrap();
+            assert_eq!(schema.encoding, "jsonschema");
+            let _: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            let e = &set.echoes[m.sequence as usize];
+            assert_eq!(m.sequence as usize, seen);
+            assert_eq!(m.log_time, (e.time * 1e9).round() as u64);
+            assert_eq!(m.publish_time, m.log_time);
+            let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            assert_eq!(v["firing"], e.firing.as_str());
+            assert_eq!(v["range"].as_f64().unwrap(), e.range());
+            seen += 1;
+        }
+        assert_eq!(seen, set.echoes.len());
+    }
+
+    #[test]
+    fn truncated_log_is_an_error_at_every_offset() {
+        let bytes = to_bytes(&sample_set());
+        for len in 0..bytes.len() {
+            match read_echo_set(&bytes[..len]) {
+                Err(EchoLogError::NotMcap(_)) => assert!(len < 8, "len {len}"),
+                Err(EchoLogError::Corrupt(_)) => {}
+                other => panic!("truncated at {len}: expected an error, got {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn flipped_bytes_never_panic_and_data_flips_are_caught() {
+        let set = sample_set();
+        let bytes = to_bytes(&set);
+        for i in (0..bytes.len()).step_by(7) {
+            let mut b = bytes.clone();
+            b[i] ^= 0x5a;
+            // Every byte is covered by a CRC, the magic or a length; reading
+            // must fail (or, for bytes CRCs do not cover, give the same set).
+            match read_echo_set(&b[..]) {
+                Err(_) => {}
+                Ok(back) => assert_eq!(back, set, "flip at {i} changed the set silently"),
+            }
+        }
+    }
+
+    #[test]
+    fn foreign_bytes_are_not_mcap() {
+        let e = read_echo_set(&b"P1\n2 2\n0101 this is not an MCAP file"[..]).unwrap_err();
+        assert!(matches!(e, EchoLogError::NotMcap(_)), "{e}");
+        assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
+        let e = read_echo_set(&b""[..]).unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+    }
+
+    /// An MCAP with messages on another topic and no arcmap metadata.
+    #[test]
+    fn mcap_with_another_topic_is_refused() {
+        let mut out = std::io::Cursor::new(Vec::new());
+        {
+            let mut w = mcap::WriteOptions::new()
+                .compression(None)
+                .create(&mut out)
+                .unwrap();
+            let ch = w
+                .add_channel(0, "/chatter", "json", &BTreeMap::new())
+                .unwrap();
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence: 0,
+                    log_time: 0,
+                    publish_time: 0,
+                },
+                b"{\"data\": \"hello\"}",
+            )
+            .unwrap();
+            w.finish().unwrap();
+        }
+        let e = read_echo_set(&out.into_inner()[..]).unwrap_err();
+        assert!(matches!(e, EchoLogError::NotAnEchoLog(_)), "{e}");
+        assert!(
+            e.to_string().contains("an MCAP without arcmap echoes"),
+            "{e}"
+        );
+    }
+
+    /// Writes a log by hand with the given metadata and message bodies.
+    fn handmade(metadata: BTreeMap<String, String>, messages: &[Vec<u8>]) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        {
+            let mut w = mcap::WriteOptions::new()
+                .compression(None)
+                .create(&mut out)
+                .unwrap();
+            w.write_metadata(&mcap::records::Metadata {
+                name: SCENARIO_METADATA.into(),
+                metadata,
+            })
+            .unwrap();
+            let s = w
+                .add_schema(ECHO_SCHEMA_NAME, "jsonschema", ECHO_SCHEMA.as_bytes())
+                .unwrap();
+            let ch = w
+                .add_channel(s, ECHO_TOPIC, "json", &BTreeMap::new())
+                .unwrap();
+            for (i, m) in messages.iter().enumerate() {
+                w.write_to_known_channel(
+                    &mcap::records::MessageHeader {
+                        channel_id: ch,
+                        sequence: i as u32,
+                        log_time: 0,
+                        publish_time: 0,
+                    },
+                    m,
+                )
+                .unwrap();
+            }
+            w.finish().unwrap();
+        }
+        out.into_inner()
+    }
+
+    fn messages_of(set: &EchoSet) -> Vec<Vec<u8>> {
+        set.echoes
+            .iter()
+            .map(|e| serde_json::to_vec(&EchoMessage::from_echo(e)).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn handmade_log_with_the_same_content_reads_back() {
+        // Another writer's layout (seeking, chunk sizes) reads the same.
+        let set = sample_set();
+        let bytes = handmade(scenario_metadata(&set).unwrap(), &messages_of(&set));
+        assert_eq!(read_echo_set(&bytes[..]).unwrap(), set);
+    }
+
+    #[test]
+    fn nan_or_negative_path_names_the_message() {
+        let set = sample_set();
+        let mut msgs = messages_of(&set);
+        let mut v: serde_json::Value = serde_json::from_slice(&msgs[3]).unwrap();
+        v["path_length"] = serde_json::json!(-0.5);
+        msgs[3] = serde_json::to_vec(&v).unwrap();
+        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let e = read_echo_set(&bytes[..]).unwrap_err();
+        assert!(
+            matches!(e, EchoLogError::InvalidEcho { index: 3, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("path_length"), "{e}");
+
+        // JSON has no NaN: a writer that emits the bare token is refused too.
+        let mut msgs = messages_of(&set);
+        let text = String::from_utf8(msgs[5].clone()).unwrap();
+        let pos = text.find("\"path_length\":").unwrap() + "\"path_length\":".len();
+        let end = pos + text[pos..].find(',').unwrap();
+        msgs[5] = format!("{}NaN{}", &text[..pos], &text[end..]).into_bytes();
+        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let e = read_echo_set(&bytes[..]).unwrap_err();
+        assert!(
+            matches!(e, EchoLogError::InvalidEcho { index: 5, .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn writing_an_invalid_echo_is_refused() {
+        let mut set = sample_set();
+        set.echoes[2].path_length = f64::NAN;
+        let mut v = Vec::new();
+        let e = write_echo_set_stream(&set, &mut v).unwrap_err();
+        assert!(e.to_string().contains("echo 2"), "{e}");
+    }
+
+    #[test]
+    fn unsupported_version_and_missing_metadata_are_refused() {
+        let set = sample_set();
+        let mut md = scenario_metadata(&set).unwrap();
+        md.insert("format_version".into(), "99".into());
+        let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
+        assert!(
+            matches!(e, EchoLogError::UnsupportedVersion { ref found, .. } if found == "99"),
+            "{e}"
+        );
+
+        let mut md = scenario_metadata(&set).unwrap();
+        md.remove("scenario");
+        let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
+        assert!(matches!(e, EchoLogError::InvalidScenario(_)), "{e}");
+
+        let mut md = scenario_metadata(&set).unwrap();
+        md.insert("echo_count".into(), "1".into());
+        let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
+        assert!(matches!(e, EchoLogError::Corrupt(_)), "{e}");
+    }
+
+    #[test]
+    fn schema_is_json_and_names_every_field() {
+        let v: serde_json::Value = serde_json::from_str(ECHO_SCHEMA).unwrap();
+        let msg = serde_json::to_value(EchoMessage::from_echo(&sample_set().echoes[0])).unwrap();
+        let props = v["properties"].as_object().unwrap();
+        for key in msg.as_object().unwrap().keys() {
+            assert!(props.contains_key(key), "schema lacks {key}");
+        }
+        for req in v["required"].as_array().unwrap() {
+            assert!(msg.get(req.as_str().unwrap()).is_some());
+        }
+    }
+}
