@@ -1,1 +1,473 @@
-//! (in progress)
+//! Success measures: the thesis's mean absolute error and fill ratio exactly
+//! as `room_suc` computes them (sections 3.6 and 4.3, Appendix C), plus
+//! measures that do not reward emptiness.
+//!
+//! # The thesis's measures (`room_suc`)
+//! `room_suc` cuts strips of the map along the walls (60 cells deep), lays
+//! their lines side by side (`[sag' sol' ust alt]`) and takes, per line, the
+//! index of the first maximum (`[Y, idx] = max(lines)`), for the map and for
+//! the true room alike. Then
+//! - `mae_px = sum |idx_true - idx_map| / lines`, in cells (pixels);
+//! - `fill_pct = 100 * #(idx_map > 1) / lines`.
+//!
+//! Here a strip is a [`Strip`] of the world's [`Scoring::Strips`]: the cells
+//! whose centres lie in its region. [`StripLines::Columns`] strips (the top
+//! and bottom ones, `ust`/`alt`) are cut into columns indexed from the top of
+//! the picture (highest y) downwards; [`StripLines::Rows`] strips (the
+//! transposed side ones, `sag'`/`sol'`) into rows indexed from the left
+//! (lowest x) rightwards. Semantics kept on purpose, to compare with the
+//! tables:
+//! - MATLAB's `max` returns index 1 for an all-zero line, so an empty line
+//!   counts at `|idx_true - 1|`: almost free where the wall is at the start
+//!   of the line (top and left strips), about 57 cells on the bottom and
+//!   right;
+//! - ties go to the first maximum, so for BU's probabilities the strongest
+//!   cell wins and for binary maps the first occupied cell met;
+//! - the truth is [`World::truth_raster`] (`draw_room4`'s 3-cell walls: the
+//!   per-line argmax meets the first wall cell of each band). A line whose
+//!   true wall starts at index 1 does not count as filled even for the truth
+//!   itself, so the truth's own `fill_pct` is below 100.
+//!
+//! Lines follow the strips' order; within a strip, rows run from the top of
+//! the picture down and columns from left to right (`room_suc`'s order; the
+//! mean does not depend on it).
+//!
+//! [`Scoring::Radial`] (example 2's angular scanner): one line per direction
+//! `2 pi k / lines` about the centre, sampled at one cell per step from
+//! `inner_radius` to `outer_radius` (nearest cell; samples off the grid read
+//! 0), indexed from the centre outwards; the same argmax, MAE and fill.
+//! [`Scoring::None`]: the thesis's measures are absent.
+//!
+//! # Measures that do not reward emptiness
+//! Barshan (IJRR 26(8), 2007) compares methods by "correct detection rates"
+//! of full and empty cells; her exact definitions could not be retrieved, so
+//! the ones here are stated precisely instead:
+//! - `occupied_detection_pct`: share of the true reflecting-face cells
+//!   ([`World::face_raster`], one cell wide) that have an occupied map cell
+//!   in their 3x3 neighbourhood (one cell of slack, because a face lies on a
+//!   cell boundary and a correct map may mark either side of it);
+//! - `empty_detection_pct`: share of the cells inside the world's bounds that
+//!   are true empty space — not a true-wall cell ([`World::truth_raster`])
+//!   and not within one cell of one — that the map leaves empty;
+//! - `wall_within_2cm_pct`, `wall_within_5cm_pct`: share of face cells whose
+//!   centre lies within 2 cm / 5 cm (centre to centre) of an occupied map
+//!   cell;
+//! - `mean_cell_error_cm`: mean distance from the occupied map cells (all of
+//!   them, inside the world or not) to the nearest face cell, centre to
+//!   centre.
+//!
+//! Distances come from exact Euclidean distance transforms (Felzenszwalb and
+//! Huttenlocher's lower-envelope algorithm), so every measure is linear in
+//! the number of cells. A map cell is occupied when its value is above 0
+//! ([`Map::occupied`]).
+
+use crate::grid::GridSpec;
+use crate::map::Map;
+use crate::world::{Scoring, Strip, StripLines, World};
+use serde::Serialize;
+
+/// The success measures of one map. Field names are those of `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measures {
+    /// The thesis's mean absolute error, cells (pixels): mean over all scored
+    /// lines of `|idx_true - idx_map|`, empty lines at index 1 (`room_suc`).
+    /// `None` when the world defines no thesis scoring.
+    pub mae_px: Option<f64>,
+    /// The thesis's fill ratio, percent: lines whose map index exceeds 1.
+    /// `None` when the world defines no thesis scoring.
+    pub fill_pct: Option<f64>,
+    /// Number of scored lines. `None` when the world defines no thesis
+    /// scoring.
+    pub lines: Option<usize>,
+    /// Mean absolute error over the lines the map fills (index above 1)
+    /// only, cells; `None` without thesis scoring or when no line is filled.
+    pub mae_filled_px: Option<f64>,
+    /// Share of true face cells with an occupied map cell in their 3x3
+    /// neighbourhood, percent.
+    pub occupied_detection_pct: f64,
+    /// Share of true empty cells inside the world (farther than one cell from
+    /// any true wall cell) that the map leaves empty, percent.
+    pub empty_detection_pct: f64,
+    /// Share of true face cells within 2 cm of an occupied map cell, percent.
+    pub wall_within_2cm_pct: f64,
+    /// Share of true face cells within 5 cm of an occupied map cell, percent.
+    pub wall_within_5cm_pct: f64,
+    /// Mean distance from the occupied map cells to the nearest true face
+    /// cell, centimetres; `None` for an empty map.
+    pub mean_cell_error_cm: Option<f64>,
+    /// Number of occupied map cells (value above 0).
+    pub occupied_cells: usize,
+}
+
+/// The thesis's per-line measures on their own.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LineMeasures {
+    /// Mean absolute error over all lines, cells.
+    pub mae_px: f64,
+    /// Lines with map index above 1, percent.
+    pub fill_pct: f64,
+    /// Number of lines.
+    pub lines: usize,
+    /// Mean absolute error over the filled lines, cells.
+    pub mae_filled_px: Option<f64>,
+}
+
+/// Scores `map` against `world` (its true walls and its scoring rule).
+///
+/// The truth is rasterised on the map's own grid, so any grid works.
+///
+/// ```
+/// use arcmap_core::{Aabb, GridSpec, Map, World};
+/// use arcmap_core::world::Scoring;
+/// use arcmap_core::geometry::Segment;
+/// let world = World {
+///     name: "wall".into(),
+///     bounds: Aabb::new((0.0, 0.0), (1.0, 1.0)),
+///     segments: vec![Segment::new((0.0, 0.5), (1.0, 0.5))],
+///     solids: vec![],
+///     scoring: Scoring::None,
+/// };
+/// let spec = GridSpec::around(&world.bounds, 0.1, 0.01).unwrap();
+/// let truth = world.face_raster(&spec);
+/// let m = arcmap_core::metrics::evaluate(&Map::from_bools(spec, &truth), &world);
+/// assert_eq!(m.wall_within_2cm_pct, 100.0);
+/// assert_eq!(m.mae_px, None);
+/// ```
+pub fn evaluate(map: &Map, world: &World) -> Measures {
+    let spec = map.spec;
+    let occupied = map.occupied();
+    let truth = world.truth_raster(&spec);
+    let faces = world.face_raster(&spec);
+
+    let lines = line_measures(map, &truth, world);
+
+    // Distances (in cells) from every cell to the nearest occupied map cell
+    // and to the nearest face cell.
+    let to_map = distance_transform(&occupied, spec.width, spec.height);
+    let to_face = distance_transform(&faces, spec.width, spec.height);
+
+    let res_cm = spec.resolution * 100.0;
+    let mut face_cells = 0usize;
+    let mut face_detected = 0usize;
+    let mut within2 = 0usize;
+    let mut within5 = 0usize;
+    // Squared cell distances for the tolerances, with a little slack for
+    // rounding of 2 / res.
+    let tol2 = (2.0 / res_cm).powi(2) + 1e-9;
+    let tol5 = (5.0 / res_cm).powi(2) + 1e-9;
+    for (i, &f) in faces.iter().enumerate() {
+        if f {
+            face_cells += 1;
+            let d2 = to_map[i];
+            // 3x3 neighbourhood = Chebyshev distance <= 1 = squared
+            // Euclidean distance <= 2 on the integer lattice.
+            if d2 <= 2.0 {
+                face_detected += 1;
+            }
+            if d2 <= tol2 {
+                within2 += 1;
+            }
+            if d2 <= tol5 {
+                within5 += 1;
+            }
+        }
+    }
+
+    // True empty cells inside the world: centre inside the bounds, farther
+    // than one cell (Chebyshev) from any true wall cell.
+    let near_wall = dilate3(&truth, spec.width, spec.height);
+    let mut empty_cells = 0usize;
+    let mut empty_kept = 0usize;
+    for row in 0..spec.height {
+        for col in 0..spec.width {
+            let i = spec.index(col, row);
+            if near_wall[i] || !world.bounds.contains(&spec.cell_centre(col, row)) {
+                continue;
+            }
+            empty_cells += 1;
+            if !occupied[i] {
+                empty_kept += 1;
+            }
+        }
+    }
+
+    let mut occupied_cells = 0usize;
+    let mut err_sum = 0.0f64;
+    for (i, &o) in occupied.iter().enumerate() {
+        if o {
+            occupied_cells += 1;
+            err_sum += to_face[i].sqrt() * res_cm;
+        }
+    }
+    let no_faces = face_cells == 0;
+
+    Measures {
+        mae_px: lines.map(|l| l.mae_px),
+        fill_pct: lines.map(|l| l.fill_pct),
+        lines: lines.map(|l| l.lines),
+        mae_filled_px: lines.and_then(|l| l.mae_filled_px),
+        occupied_detection_pct: pct(face_detected, face_cells),
+        empty_detection_pct: pct(empty_kept, empty_cells),
+        wall_within_2cm_pct: pct(within2, face_cells),
+        wall_within_5cm_pct: pct(within5, face_cells),
+        mean_cell_error_cm: if occupied_cells == 0 || no_faces {
+            None
+        } else {
+            Some(err_sum / occupied_cells as f64)
+        },
+        occupied_cells,
+    }
+}
+
+/// The thesis's per-line measures of `map` against the true-wall raster
+/// `truth` (on the map's grid), following `world.scoring`; `None` for
+/// [`Scoring::None`] or when no line could be cut.
+pub fn line_measures(map: &Map, truth: &[bool], world: &World) -> Option<LineMeasures> {
+    let spec = map.spec;
+    let truth_values: Vec<f32> = truth.iter().map(|&t| if t { 1.0 } else { 0.0 }).collect();
+    // (idx_true, idx_map) per line, 1-based.
+    let mut pairs: Vec<(usize, usize)> = Vec::new();
+    match &world.scoring {
+        Scoring::None => return None,
+        Scoring::Strips { strips } => {
+            for strip in strips {
+                for line in strip_lines(&spec, strip) {
+                    pairs.push((
+                        first_max_index(line.iter().map(|&i| truth_values[i])),
+                        first_max_index(line.iter().map(|&i| map.values[i])),
+                    ));
+                }
+            }
+        }
+        Scoring::Radial {
+            centre,
+            inner_radius,
+            outer_radius,
+            lines,
+        } => {
+            let steps = ((outer_radius - inner_radius) / spec.resolution).floor();
+            if !(steps.is_finite() && steps >= 0.0) {
+                return None;
+            }
+            let steps = steps as usize;
+            for k in 0..*lines {
+                let angle = std::f64::consts::TAU * k as f64 / *lines as f64;
+                let (s, c) = angle.sin_cos();
+                let sample = |values: &[f32], j: usize| {
+                    let r = inner_radius + j as f64 * spec.resolution;
+                    let p = crate::Point2::new(centre.x + r * c, centre.y + r * s);
+                    spec.cell_of(&p)
+                        .map_or(0.0, |(col, row)| values[spec.index(col, row)])
+                };
+                pairs.push((
+                    first_max_index((0..=steps).map(|j| sample(&truth_values, j))),
+                    first_max_index((0..=steps).map(|j| sample(&map.values, j))),
+                ));
+            }
+        }
+    }
+    if pairs.is_empty() {
+        return None;
+    }
+    let n = pairs.len();
+    let err = |&(t, m): &(usize, usize)| t.abs_diff(m) as f64;
+    let total: f64 = pairs.iter().map(err).sum();
+    let filled: Vec<&(usize, usize)> = pairs.iter().filter(|p| p.1 > 1).collect();
+    let mae_filled_px = if filled.is_empty() {
+        None
+    } else {
+        Some(filled.iter().map(|p| err(p)).sum::<f64>() / filled.len() as f64)
+    };
+    Some(LineMeasures {
+        mae_px: total / n as f64,
+        fill_pct: 100.0 * filled.len() as f64 / n as f64,
+        lines: n,
+        mae_filled_px,
+    })
+}
+
+/// The lines of a strip, each as cell indices in index order (index 1
+/// first): columns from the top down, or rows from the left rightwards.
+pub fn strip_lines(spec: &GridSpec, strip: &Strip) -> Vec<Vec<usize>> {
+    let r = &strip.region;
+    let cols: Vec<usize> = (0..spec.width)
+        .filter(|&c| {
+            let x = spec.cell_centre(c, 0).x;
+            x >= r.min.x && x <= r.max.x
+        })
+        .collect();
+    let rows: Vec<usize> = (0..spec.height)
+        .filter(|&row| {
+            let y = spec.cell_centre(0, row).y;
+            y >= r.min.y && y <= r.max.y
+        })
+        .collect();
+    match strip.lines {
+        StripLines::Columns => cols
+            .iter()
+            .map(|&c| rows.iter().rev().map(|&row| spec.index(c, row)).collect())
+            .collect(),
+        StripLines::Rows => rows
+            .iter()
+            .rev()
+            .map(|&row| cols.iter().map(|&c| spec.index(c, row)).collect())
+            .collect(),
+    }
+}
+
+/// MATLAB's `[~, idx] = max(v)`: the 1-based index of the first maximum; 1
+/// for an empty or all-equal sequence.
+pub fn first_max_index(values: impl IntoIterator<Item = f32>) -> usize {
+    let mut best = f32::NEG_INFINITY;
+    let mut idx = 1;
+    for (i, v) in values.into_iter().enumerate() {
+        if v > best {
+            best = v;
+            idx = i + 1;
+        }
+    }
+    idx
+}
+
+fn pct(num: usize, den: usize) -> f64 {
+    if den == 0 {
+        0.0
+    } else {
+        100.0 * num as f64 / den as f64
+    }
+}
+
+/// 3x3 dilation of a row-major mask.
+fn dilate3(mask: &[bool], width: usize, height: usize) -> Vec<bool> {
+    let mut out = vec![false; mask.len()];
+    for row in 0..height {
+        for col in 0..width {
+            if !mask[row * width + col] {
+                continue;
+            }
+            for r in row.saturating_sub(1)..=(row + 1).min(height - 1) {
+                for c in col.saturating_sub(1)..=(col + 1).min(width - 1) {
+                    out[r * width + c] = true;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Squared Euclidean distance, in cells, from every cell to the nearest set
+/// cell of `mask` (row-major); `f64::INFINITY` everywhere when none is set.
+/// Felzenszwalb and Huttenlocher's separable lower-envelope algorithm: two
+/// linear passes.
+pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
+    const FAR: f64 = 1e20;
+    let mut grid: Vec<f64> = mask.iter().map(|&m| if m { 0.0 } else { FAR }).collect();
+    let n = width.max(height);
+    let mut f = vec![0.0; n];
+    let mut d = vec![0.0; n];
+    let mut v = vec![0usize; n];
+    let mut z = vec![0.0; n + 1];
+    // Columns.
+    for col in 0..width {
+        for row in 0..height {
+            f[row] = grid[row * width + col];
+        }
+        edt_1d(&f[..height], &mut d[..height], &mut v, &mut z);
+        for row in 0..height {
+            grid[row * width + col] = d[row];
+        }
+    }
+    // Rows.
+    for row in 0..height {
+        let line = &mut grid[row * width..(row + 1) * width];
+        f[..width].copy_from_slice(line);
+        edt_1d(&f[..width], &mut d[..width], &mut v, &mut z);
+        line.copy_from_slice(&d[..width]);
+    }
+    for g in &mut grid {
+        if *g >= FAR / 2.0 {
+            *g = f64::INFINITY;
+        }
+    }
+    grid
+}
+
+/// One-dimensional squared distance transform of sampled function `f`.
+fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    if n == 0 {
+        return;
+    }
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        let qf = q as f64;
+        // z[0] is -inf, so the pops stop at k = 0.
+        let mut s;
+        loop {
+            let pf = v[k] as f64;
+            s = ((f[q] + qf * qf) - (f[v[k]] + pf * pf)) / (2.0 * qf - 2.0 * pf);
+            if s <= z[k] {
+                k -= 1;
+            } else {
+                break;
+            }
+        }
+        k += 1;
+        v[k] = q;
+        z[k] = s;
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, dq) in d.iter_mut().enumerate() {
+        let qf = q as f64;
+        while z[k + 1] < qf {
+            k += 1;
+        }
+        let p = v[k];
+        let diff = qf - p as f64;
+        *dq = diff * diff + f[p];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_max_follows_matlab() {
+        assert_eq!(first_max_index([0.0, 0.0, 0.0]), 1);
+        assert_eq!(first_max_index([0.0, 1.0, 1.0]), 2);
+        assert_eq!(first_max_index([0.2, 0.5, 0.9, 0.1]), 3);
+        assert_eq!(first_max_index(std::iter::empty()), 1);
+    }
+
+    #[test]
+    fn distance_transform_matches_brute_force() {
+        let (w, h) = (13, 9);
+        let mut mask = vec![false; w * h];
+        for &(c, r) in &[(0, 0), (5, 4), (12, 8), (7, 1)] {
+            mask[r * w + c] = true;
+        }
+        let dt = distance_transform(&mask, w, h);
+        for r in 0..h {
+            for c in 0..w {
+                let best = mask
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &m)| m)
+                    .map(|(i, _)| {
+                        let (cc, rr) = ((i % w) as f64, (i / w) as f64);
+                        (cc - c as f64).powi(2) + (rr - r as f64).powi(2)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert_eq!(dt[r * w + c], best, "cell ({c}, {r})");
+            }
+        }
+        assert!(distance_transform(&[false; 6], 3, 2)
+            .iter()
+            .all(|d| d.is_infinite()));
+    }
+}

@@ -1,0 +1,270 @@
+//! The success measures against hand-computed `room_suc` values.
+//!
+//! Room 1 is rebuilt here from `draw_room4` directly (a 210 x 360 matrix,
+//! row 1 on top), independently of the simulator's room definitions, and
+//! the expected values are computed on that matrix exactly as `room_suc`
+//! does, with no grid or world types involved.
+
+use arcmap_core::geometry::Segment;
+use arcmap_core::metrics::{evaluate, first_max_index};
+use arcmap_core::world::{Scoring, Strip, StripLines};
+use arcmap_core::{Aabb, GridSpec, Map, Point2, World};
+
+const X: usize = 360;
+const Y: usize = 210;
+
+/// Picture rows r0..=r1 and columns c0..=c1 (1-based, row 1 on top) as a
+/// world box in metres (y up).
+fn rect(r0: usize, r1: usize, c0: usize, c1: usize) -> Aabb {
+    Aabb::new(
+        ((c0 - 1) as f64 * 0.01, (Y - r1) as f64 * 0.01),
+        (c1 as f64 * 0.01, (Y - r0 + 1) as f64 * 0.01),
+    )
+}
+
+/// `draw_room4(1)`'s blocks as (r0, r1, c0, c1).
+const ROOM1: [(usize, usize, usize, usize); 6] = [
+    (1, 3, 1, 180),
+    (28, 30, 181, 360),
+    (1, 30, 178, 180),
+    (1, 210, 1, 3),
+    (30, 210, 358, 360),
+    (208, 210, 1, 360),
+];
+
+/// `room_suc`'s strips for room 1 in its order: sag', sol', ust, alt.
+const STRIPS: [(usize, usize, usize, usize, StripLines); 4] = [
+    (33, 207, 301, 360, StripLines::Rows),
+    (3, 207, 1, 60, StripLines::Rows),
+    (1, 60, 3, 357, StripLines::Columns),
+    (151, 210, 3, 357, StripLines::Columns),
+];
+
+fn matrix() -> Vec<Vec<f32>> {
+    let mut m = vec![vec![0.0f32; X]; Y];
+    for &(r0, r1, c0, c1) in &ROOM1 {
+        for row in m.iter_mut().take(r1).skip(r0 - 1) {
+            for v in row.iter_mut().take(c1).skip(c0 - 1) {
+                *v = 1.0;
+            }
+        }
+    }
+    m
+}
+
+fn room1() -> World {
+    // Inner faces of the walls (the reflecting surfaces), metres.
+    let faces = vec![
+        Segment::new((0.03, 2.07), (1.77, 2.07)),
+        Segment::new((1.77, 2.07), (1.77, 1.80)),
+        Segment::new((1.77, 1.80), (3.57, 1.80)),
+        Segment::new((3.57, 1.80), (3.57, 0.03)),
+        Segment::new((3.57, 0.03), (0.03, 0.03)),
+        Segment::new((0.03, 0.03), (0.03, 2.07)),
+    ];
+    World {
+        name: "room1-test".into(),
+        bounds: Aabb::new((0.0, 0.0), (3.6, 2.1)),
+        segments: faces,
+        solids: ROOM1.iter().map(|&(a, b, c, d)| rect(a, b, c, d)).collect(),
+        scoring: Scoring::Strips {
+            strips: STRIPS
+                .iter()
+                .map(|&(a, b, c, d, lines)| Strip {
+                    region: rect(a, b, c, d),
+                    lines,
+                })
+                .collect(),
+        },
+    }
+}
+
+/// `room_suc` on matrices: per-line first-max indices of the concatenated
+/// strips `[sag' sol' ust alt]`.
+fn matlab_indices(m: &[Vec<f32>]) -> Vec<usize> {
+    let mut out = Vec::new();
+    for &(r0, r1, c0, c1, lines) in &STRIPS {
+        match lines {
+            // Transposed strip: each original row is a column of the
+            // transpose, indexed along the original columns.
+            StripLines::Rows => {
+                for row in &m[r0 - 1..r1] {
+                    out.push(first_max_index(row[c0 - 1..c1].iter().copied()));
+                }
+            }
+            StripLines::Columns => {
+                for c in c0 - 1..c1 {
+                    out.push(first_max_index(m[r0 - 1..r1].iter().map(|row| row[c])));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A map on the thesis grid from a 210 x 360 picture matrix (row 1 on top).
+fn map_of(spec: GridSpec, m: &[Vec<f32>]) -> Map {
+    let mut map = Map::empty(spec);
+    for (r, row) in m.iter().enumerate() {
+        for (c, &v) in row.iter().enumerate() {
+            let p = Point2::new((c as f64 + 0.5) * 0.01, (Y - 1 - r) as f64 * 0.01 + 0.005);
+            let (col, grow) = spec.cell_of(&p).expect("inside");
+            map.values[spec.index(col, grow)] = v;
+        }
+    }
+    map
+}
+
+fn spec(world: &World) -> GridSpec {
+    GridSpec::thesis(&world.bounds).expect("grid")
+}
+
+#[test]
+fn truth_scores_zero_error_and_matlab_fill() {
+    let world = room1();
+    let spec = spec(&world);
+    let truth = world.truth_raster(&spec);
+    let m = evaluate(&Map::from_bools(spec, &truth), &world);
+    let idx = matlab_indices(&matrix());
+    assert_eq!(m.lines, Some(175 + 205 + 355 + 355));
+    assert_eq!(m.lines, Some(idx.len()));
+    assert_eq!(m.mae_px, Some(0.0));
+    // MATLAB's fill ratio: the truth's own lines whose wall is at index 1
+    // (top wall, left wall) do not count as filled.
+    let filled = idx.iter().filter(|&&i| i > 1).count();
+    assert_eq!(m.fill_pct, Some(100.0 * filled as f64 / idx.len() as f64));
+    assert!(filled < idx.len());
+    assert_eq!(m.mae_filled_px, Some(0.0));
+    assert_eq!(m.occupied_detection_pct, 100.0);
+    assert_eq!(m.wall_within_2cm_pct, 100.0);
+    assert_eq!(m.empty_detection_pct, 100.0);
+}
+
+#[test]
+fn empty_map_scores_room_suc_value() {
+    let world = room1();
+    let spec = spec(&world);
+    let m = evaluate(&Map::empty(spec), &world);
+    let idx = matlab_indices(&matrix());
+    let expected = idx.iter().map(|&i| (i - 1) as f64).sum::<f64>() / idx.len() as f64;
+    let got = m.mae_px.expect("strips");
+    assert!((got - expected).abs() < 1e-12, "{got} vs {expected}");
+    // Bottom and right walls cost about 57 per line, top and left 0..27.
+    assert!(got > 20.0 && got < 40.0, "{got}");
+    assert_eq!(m.fill_pct, Some(0.0));
+    assert_eq!(m.mae_filled_px, None);
+    assert_eq!(m.occupied_cells, 0);
+    assert_eq!(m.mean_cell_error_cm, None);
+    assert_eq!(m.wall_within_5cm_pct, 0.0);
+    assert_eq!(m.empty_detection_pct, 100.0);
+}
+
+#[test]
+fn shifted_map_costs_the_shift() {
+    let world = room1();
+    let spec = spec(&world);
+    let truth = matrix();
+    // Only the bottom wall band (rows 208..210), moved k rows up.
+    let k = 4;
+    let mut m = vec![vec![0.0f32; X]; Y];
+    for row in &mut m[207 - k..210 - k] {
+        row.fill(1.0);
+    }
+    let got = evaluate(&map_of(spec, &m), &world);
+    // Independent: room_suc on matrices.
+    let ti = matlab_indices(&truth);
+    let mi = matlab_indices(&m);
+    let expected = ti
+        .iter()
+        .zip(&mi)
+        .map(|(&a, &b)| a.abs_diff(b) as f64)
+        .sum::<f64>()
+        / ti.len() as f64;
+    assert!((got.mae_px.expect("strips") - expected).abs() < 1e-12);
+    // On the bottom strip (the last 355 lines) every line is off by k,
+    // but for the first, which runs inside the left wall (true index 1).
+    let bottom = ti.len() - 355;
+    let off_by_k = ti[bottom..]
+        .iter()
+        .zip(&mi[bottom..])
+        .filter(|(&a, &b)| a == b + k)
+        .count();
+    assert_eq!(off_by_k, 354);
+    assert_eq!(
+        got.fill_pct,
+        Some(100.0 * mi.iter().filter(|&&i| i > 1).count() as f64 / mi.len() as f64)
+    );
+    // Filled lines: the bottom strip's, all off by k; the side strips read
+    // the band where it crosses them.
+    assert!(got.mae_filled_px.expect("filled") > 0.0);
+    // The band lies 1-3 cm inside the bottom face: only that face is near.
+    assert!(
+        got.wall_within_5cm_pct > 0.0 && got.wall_within_5cm_pct < 50.0,
+        "{got:?}"
+    );
+}
+
+#[test]
+fn radial_scoring_on_a_circle() {
+    let centre = Point2::new(0.0, 0.0);
+    // A ring three cells thick (like draw_room4's walls), so that sampling
+    // at one cell per step cannot jump over it on diagonal lines.
+    let n = 64;
+    let segments: Vec<Segment> = [0.50, 0.51, 0.52]
+        .iter()
+        .flat_map(|&radius| (0..n).map(move |k| (radius, k)))
+        .map(|(radius, k)| {
+            let a0 = std::f64::consts::TAU * k as f64 / n as f64;
+            let a1 = std::f64::consts::TAU * (k + 1) as f64 / n as f64;
+            Segment::new(
+                (radius * a0.cos(), radius * a0.sin()),
+                (radius * a1.cos(), radius * a1.sin()),
+            )
+        })
+        .collect();
+    let world = World {
+        name: "circle".into(),
+        bounds: Aabb::new((-1.0, -1.0), (1.0, 1.0)),
+        segments,
+        solids: vec![],
+        scoring: Scoring::Radial {
+            centre,
+            inner_radius: 0.2,
+            outer_radius: 0.9,
+            lines: 90,
+        },
+    };
+    let spec = GridSpec::around(&world.bounds, 0.1, 0.01).expect("grid");
+    let truth = world.truth_raster(&spec);
+    let m = evaluate(&Map::from_bools(spec, &truth), &world);
+    assert_eq!(m.lines, Some(90));
+    assert_eq!(m.mae_px, Some(0.0));
+    assert_eq!(m.fill_pct, Some(100.0));
+    // Empty map: the circle is about 30 samples out from the inner radius.
+    let e = evaluate(&Map::empty(spec), &world);
+    let mae = e.mae_px.expect("radial");
+    assert!((mae - 29.0).abs() < 2.0, "{mae}");
+    assert_eq!(e.fill_pct, Some(0.0));
+    // A circle 5 cm smaller: every line off by about 5.
+    let mut bigger = Map::empty(spec);
+    for k in 0..3600 {
+        let a = std::f64::consts::TAU * k as f64 / 3600.0;
+        let p = Point2::new(0.45 * a.cos(), 0.45 * a.sin());
+        if let Some((c, r)) = spec.cell_of(&p) {
+            bigger.values[spec.index(c, r)] = 1.0;
+        }
+    }
+    let b = evaluate(&bigger, &world);
+    let mae = b.mae_px.expect("radial");
+    assert!((mae - 5.0).abs() < 1.0, "{mae}");
+    assert_eq!(b.wall_within_2cm_pct, 0.0);
+    // Only the inner face ring (a third of the face cells) is within 5 cm.
+    assert!(
+        b.wall_within_5cm_pct > 20.0 && b.wall_within_5cm_pct < 45.0,
+        "{}",
+        b.wall_within_5cm_pct
+    );
+    let err = b.mean_cell_error_cm.expect("cells");
+    assert!((err - 5.0).abs() < 1.0, "{err}");
+    assert!(b.mae_filled_px.expect("filled") > 4.0);
+}
