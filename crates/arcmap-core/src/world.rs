@@ -91,7 +91,10 @@ impl World {
             }
         }
         if self.solids.is_empty() {
-            let half = spec.resolution / 2.0;
+            // A little slack: faces on cell boundaries (all of draw_room4's)
+            // put the sample exactly half a cell from the centre, and
+            // rounding must not drop them.
+            let half = spec.resolution / 2.0 * (1.0 + 1e-9);
             for s in &self.segments {
                 // Walk the segment in quarter-cell steps and mark every cell
                 // whose centre is within half a cell (Chebyshev) of it.
