@@ -191,26 +191,7 @@ where
     C: std::ops::Deref<Target = [P::Subpixel]>,
 {
     let bytes = encode_png(img)?;
-    write_bytes_atomically(path, &bytes)
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same folder,
-/// renamed into place.
-// TODO(E): switch to B's output::write_atomically once it lands.
-pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    use std::io::Write;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot create a file in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .and_then(|_| tmp.as_file().sync_all())
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    crate::output::write_bytes_atomically(path, &bytes)
 }
 
 #[cfg(test)]
