@@ -1,10 +1,160 @@
-//! `arcmap inspect` (in progress).
+//! `arcmap inspect`: a summary of an echo log (file or standard input):
+//! what made it (world, planner, seed, version), how many poses and echoes
+//! per firing kind, the range (half the path) min/median/max, and the
+//! firings that registered no echo. Plain aligned text, or `--json`.
+
+use anyhow::{bail, Context};
+use arcmap_core::{EchoSet, Firing};
+use serde::Serialize;
+use std::io::IsTerminal;
+use std::path::PathBuf;
 
 /// Arguments of `arcmap inspect`.
 #[derive(Debug, clap::Args)]
-pub struct InspectArgs {}
+pub struct InspectArgs {
+    /// The echo log, or `-` for standard input.
+    #[arg(value_name = "FILE|-")]
+    pub input: PathBuf,
+    /// Print the summary as one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Range statistics, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RangeStats {
+    /// Shortest range.
+    pub min: f64,
+    /// Median range (mean of the two middle ones for an even count).
+    pub median: f64,
+    /// Longest range.
+    pub max: f64,
+}
+
+/// What `inspect` reports about a log.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// World name.
+    pub world: String,
+    /// Planner short name (`wf`, `vd`, `rows`, `scanner`, `given`).
+    pub planner: String,
+    /// Seed of the simulation.
+    pub seed: u64,
+    /// arcmap version that wrote the log.
+    pub arcmap_version: String,
+    /// Echo-log format version.
+    pub format_version: u32,
+    /// Number of pair poses.
+    pub poses: usize,
+    /// Number of firings (four per pose).
+    pub firings: usize,
+    /// Number of registered echoes.
+    pub echoes: usize,
+    /// Echoes per firing kind, in the order aa, ab, ba, bb.
+    pub echoes_per_firing: std::collections::BTreeMap<String, usize>,
+    /// Firings that registered no echo.
+    pub missed_firings: usize,
+    /// Range (path length / 2) statistics, metres; `None` without echoes.
+    pub range_m: Option<RangeStats>,
+}
+
+/// Summarises an echo set.
+pub fn summarise(set: &EchoSet) -> Summary {
+    let mut per = std::collections::BTreeMap::new();
+    for f in Firing::ALL {
+        per.insert(f.as_str().to_string(), 0usize);
+    }
+    for e in &set.echoes {
+        *per.entry(e.firing.as_str().to_string()).or_insert(0) += 1;
+    }
+    let mut ranges: Vec<f64> = set.echoes.iter().map(|e| e.range()).collect();
+    ranges.sort_by(f64::total_cmp);
+    let range_m = if ranges.is_empty() {
+        None
+    } else {
+        let n = ranges.len();
+        let median = if n % 2 == 1 {
+            ranges[n / 2]
+        } else {
+            (ranges[n / 2 - 1] + ranges[n / 2]) / 2.0
+        };
+        Some(RangeStats {
+            min: ranges[0],
+            median,
+            max: ranges[n - 1],
+        })
+    };
+    let s = &set.scenario;
+    Summary {
+        world: s.world.name.clone(),
+        planner: s.planner.short_name().to_string(),
+        seed: s.seed,
+        arcmap_version: s.arcmap_version.clone(),
+        format_version: arcmap_core::echolog::FORMAT_VERSION,
+        poses: s.poses.len(),
+        firings: s.poses.len() * 4,
+        echoes: set.echoes.len(),
+        echoes_per_firing: per,
+        missed_firings: set.missed_firings(),
+        range_m,
+    }
+}
+
+/// The summary as aligned text, one fact per line.
+pub fn render_text(source: &str, s: &Summary) -> String {
+    let mut out = String::new();
+    let mut line = |k: &str, v: String| out.push_str(&format!("{k:<16}{v}\n"));
+    line("log", source.to_string());
+    line("world", s.world.clone());
+    line("planner", s.planner.clone());
+    line("seed", s.seed.to_string());
+    line("arcmap version", s.arcmap_version.clone());
+    line("format version", s.format_version.to_string());
+    line("poses", s.poses.to_string());
+    line("firings", s.firings.to_string());
+    line("echoes", s.echoes.to_string());
+    for f in Firing::ALL {
+        let n = s.echoes_per_firing.get(f.as_str()).copied().unwrap_or(0);
+        line(&format!("  {}", f.as_str()), n.to_string());
+    }
+    line("missed firings", s.missed_firings.to_string());
+    match s.range_m {
+        Some(r) => line(
+            "range (m)",
+            format!("min {:.3}  median {:.3}  max {:.3}", r.min, r.median, r.max),
+        ),
+        None => line("range (m)", "- (no echoes)".to_string()),
+    }
+    out
+}
 
 /// Runs `arcmap inspect`.
-pub fn run(_args: InspectArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: InspectArgs) -> anyhow::Result<()> {
+    let (set, source) = if args.input.as_os_str() == "-" {
+        let stdin = std::io::stdin();
+        if stdin.is_terminal() {
+            bail!("standard input is a terminal: pipe an echo log in, e.g. `arcmap simulate --world room1 | arcmap inspect -`");
+        }
+        let set = arcmap_core::echolog::read_echo_set(std::io::BufReader::new(stdin.lock()))
+            .context("cannot read the echo log on standard input")?;
+        (set, "standard input".to_string())
+    } else {
+        let set = arcmap_core::echolog::read_echo_set_file(&args.input)
+            .with_context(|| format!("cannot read '{}'", args.input.display()))?;
+        (set, args.input.display().to_string())
+    };
+    let summary = summarise(&set);
+    let text = if args.json {
+        let mut j = serde_json::to_string_pretty(&summary).context("cannot format the summary")?;
+        j.push('\n');
+        j
+    } else {
+        render_text(&source, &summary)
+    };
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .context("cannot write to standard output")?;
+    Ok(())
 }

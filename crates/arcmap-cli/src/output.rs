@@ -107,16 +107,8 @@ pub fn write_atomically(
     path: &Path,
     f: impl FnOnce(&mut std::fs::File) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
+    check_output_path(path)?;
     let folder = parent_folder(path);
-    if !folder.is_dir() {
-        if folder.exists() {
-            bail!("output folder '{}' is not a folder", folder.display());
-        }
-        bail!("output folder '{}' does not exist", folder.display());
-    }
-    if path.is_dir() {
-        bail!("output path '{}' is a folder, not a file", path.display());
-    }
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -137,6 +129,23 @@ pub fn write_atomically(
     tmp.persist(path)
         .map_err(|e| e.error)
         .with_context(|| format!("cannot write '{}'", path.display()))?;
+    Ok(())
+}
+
+/// Checks, before any long work, that a file could be written at `path`:
+/// its folder exists and `path` is not a folder. [`write_atomically`] checks
+/// the same; call this first to fail fast with the same message.
+pub fn check_output_path(path: &Path) -> anyhow::Result<()> {
+    let folder = parent_folder(path);
+    if !folder.is_dir() {
+        if folder.exists() {
+            bail!("output folder '{}' is not a folder", folder.display());
+        }
+        bail!("output folder '{}' does not exist", folder.display());
+    }
+    if path.is_dir() {
+        bail!("output path '{}' is a folder, not a file", path.display());
+    }
     Ok(())
 }
 

@@ -1,10 +1,74 @@
-//! `arcmap simulate` (in progress).
+//! `arcmap simulate`: run a planner in a world with the thesis's sensor and
+//! write the echo log (MCAP, see `docs/echo-log.md`).
+//!
+//! Where the log goes: `-o FILE` writes FILE atomically; `-o -` writes to
+//! standard output; with no `-o`, standard output is used when it is a pipe
+//! or a file, and when it is a terminal (where binary would garble the
+//! screen) the log goes to `<world>-<planner>-seed<N>.mcap` in the current
+//! folder, and a line on stderr says so.
+
+use crate::output::{check_output_path, write_target, Target};
+use anyhow::Context;
+use std::io::IsTerminal;
+use std::path::PathBuf;
 
 /// Arguments of `arcmap simulate`.
 #[derive(Debug, clap::Args)]
-pub struct SimulateArgs {}
+pub struct SimulateArgs {
+    /// World: room1, room2, room3, example1, example2.
+    #[arg(long)]
+    pub world: String,
+    /// Planner: wf (wall following), vd (Voronoi tracing), rows, scanner.
+    /// Default: the world's own (wf in the rooms, rows in example1, scanner
+    /// in example2).
+    #[arg(long)]
+    pub planner: Option<String>,
+    /// Seed of every random draw (noise); the same seed gives the same bytes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output file, or `-` for standard output. Default: standard output if
+    /// it is not a terminal, else <world>-<planner>-seed<N>.mcap here.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    pub output: Option<PathBuf>,
+}
 
 /// Runs `arcmap simulate`.
-pub fn run(_args: SimulateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    let world = arcmap_sim::world_by_name(&args.world)?;
+    let planner = match &args.planner {
+        Some(name) => arcmap_sim::planner_by_name(name, &world)?,
+        None => arcmap_sim::default_planner(&world),
+    };
+    let (target, announce) = match &args.output {
+        Some(p) => (Target::parse(p), false),
+        None if std::io::stdout().is_terminal() => {
+            let name = format!(
+                "{}-{}-seed{}.mcap",
+                world.name,
+                planner.short_name(),
+                args.seed
+            );
+            (Target::File(PathBuf::from(name)), true)
+        }
+        None => (Target::Stdout, false),
+    };
+    if let Target::File(path) = &target {
+        check_output_path(path)?;
+    }
+    let sensor = arcmap_core::SensorParams::default();
+    let set = arcmap_sim::simulate(&world, &planner, &sensor, args.seed)
+        .with_context(|| format!("cannot simulate world '{}'", world.name))?;
+    write_target(&target, |w| {
+        arcmap_core::echolog::write_echo_set_stream(&set, w)?;
+        Ok(())
+    })?;
+    if announce {
+        eprintln!(
+            "arcmap: standard output is a terminal, so the log went to {} ({} poses, {} echoes)",
+            target.describe(),
+            set.scenario.poses.len(),
+            set.echoes.len()
+        );
+    }
+    Ok(())
 }

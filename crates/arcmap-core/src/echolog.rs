@@ -75,7 +75,7 @@ pub const ECHO_SCHEMA: &str = r#"{
 #[derive(Debug, thiserror::Error)]
 pub enum EchoLogError {
     /// Reading or writing the underlying file or stream failed.
-    #[error("{0}")]
+    #[error(transparent)]
     Io(#[from] std::io::Error),
     /// The input does not start with the MCAP magic bytes.
     #[error("not an MCAP file: {0}")]
@@ -401,13 +401,20 @@ const RECORD_LENGTH_LIMIT: usize = 1 << 30;
 /// and a corrupt length must not turn into a huge allocation.
 const READ_PIECE: usize = 1 << 16;
 
-fn mcap_read_error(e: mcap::McapError, total: u64) -> EchoLogError {
+/// Turns a reader error into ours; `head` is the first bytes of the input
+/// (up to the magic's length), `total` the bytes read so far.
+fn mcap_read_error(e: mcap::McapError, head: &[u8], total: u64) -> EchoLogError {
     use mcap::McapError as M;
+    let bad_magic = || EchoLogError::NotMcap("its first bytes are not the MCAP magic".into());
     match e {
-        M::BadMagic => EchoLogError::NotMcap("its first bytes are not the MCAP magic".into()),
+        M::BadMagic => bad_magic(),
         M::UnexpectedEof if total == 0 => EchoLogError::NotMcap("the input is empty".into()),
         M::UnexpectedEof if total < mcap::MAGIC.len() as u64 => {
-            EchoLogError::NotMcap(format!("the input is only {total} bytes long"))
+            if mcap::MAGIC.starts_with(head) {
+                EchoLogError::NotMcap(format!("the input is only {total} bytes long"))
+            } else {
+                bad_magic()
+            }
         }
         M::UnexpectedEof => EchoLogError::Corrupt(format!(
             "it ends in the middle of a record after {total} bytes"
@@ -435,8 +442,9 @@ pub fn read_echo_set<R: Read>(mut r: R) -> Result<EchoSet, EchoLogError> {
     );
     let mut state = ReadState::default();
     let mut total: u64 = 0;
+    let mut head: Vec<u8> = Vec::with_capacity(mcap::MAGIC.len());
     while let Some(event) = reader.next_event() {
-        match event.map_err(|e| mcap_read_error(e, total))? {
+        match event.map_err(|e| mcap_read_error(e, &head, total))? {
             LinearReadEvent::ReadRequest(need) => {
                 let piece = reader.insert(need.clamp(1, READ_PIECE));
                 let n = loop {
@@ -446,12 +454,14 @@ pub fn read_echo_set<R: Read>(mut r: R) -> Result<EchoSet, EchoLogError> {
                         Err(e) => return Err(EchoLogError::Io(e)),
                     }
                 };
+                let keep = (mcap::MAGIC.len() - head.len()).min(n);
+                head.extend_from_slice(&piece[..keep]);
                 total += n as u64;
                 reader.notify_read(n);
             }
             LinearReadEvent::Record { data, opcode } => {
                 let record = mcap::parse_record(opcode, data)
-                    .map_err(|e| mcap_read_error(e, total))?
+                    .map_err(|e| mcap_read_error(e, &head, total))?
                     .into_owned();
                 state.on_record(record)?;
             }
@@ -643,6 +653,10 @@ mod tests {
         assert!(e.to_string().starts_with("not an MCAP file"), "{e}");
         let e = read_echo_set(&b""[..]).unwrap_err();
         assert!(e.to_string().contains("empty"), "{e}");
+        let e = read_echo_set(&b"hello\n"[..]).unwrap_err();
+        assert!(e.to_string().contains("not the MCAP magic"), "{e}");
+        let e = read_echo_set(&mcap::MAGIC[..5]).unwrap_err();
+        assert!(e.to_string().contains("only 5 bytes"), "{e}");
     }
 
     /// An MCAP with messages on another topic and no arcmap metadata.
