@@ -1,9 +1,571 @@
-//! (in progress) Arc rasterization.
+//! Arc rasterization: which cells of a grid an arc passes through.
+//!
+//! The thesis draws an arc (`sonarPut5`, Appendix C) by stepping the angle
+//! in 1e-3 rad steps, rounding each point down to a pixel and adding a vote
+//! whenever the pixel differs from the previous one. At its ranges (0.06 to
+//! 5 m) a step moves 0.06 to 5 mm, well under a 1 cm cell, so the MATLAB arcs
+//! are, up to a few missed corner cuts, the set of cells the curve passes
+//! through. arcmap computes that set exactly instead of sampling it:
+//!
+//! 1. In cell units an arc is `x(s) = cx + Rx cos(s - phi_x)` and
+//!    `y(s) = cy + Ry cos(s - phi_y)` with `s = t - axis` (a rotated ellipse
+//!    is a pair of sinusoids in its parameter). The parameters where the arc
+//!    crosses a grid line `x = i` or `y = j` are therefore closed-form:
+//!    `s = phi +- acos((i - c) / R) + 2 pi k`. Only lines inside the arc's own
+//!    bounding box and inside the grid (including its border lines) are
+//!    solved, so the cost is proportional to the number of cells drawn.
+//! 2. The crossing parameters, together with the arc's ends, are sorted.
+//!    Between two consecutive crossings the arc stays inside one cell; that
+//!    cell is found from the arc's point at the middle of the interval, so
+//!    rounding errors in a crossing never propagate (no incremental walk that
+//!    could drift by a cell).
+//! 3. Consecutive cells therefore differ by one grid-line crossing: they are
+//!    4-neighbours, or diagonal neighbours where the arc passes within
+//!    rounding distance of a cell corner. The output is 4-connected (hence
+//!    8-connected) with no gaps within the grid; parts outside the grid are
+//!    simply absent (each in-grid run is connected).
+//! 4. A cell is listed once even if the arc leaves it and comes back (a curve
+//!    dipping a hair into the neighbouring row, or a near-full circle): the
+//!    first visit is kept. For arcs spanning at most 90 degrees whose radius
+//!    of curvature is at least [`SHORT_REVISIT_RADIUS`] cells, a revisit can
+//!    only return to one of the last few cells (the arc is monotone in x or y
+//!    on each side of an extremum, and nearly straight within a cell), so a
+//!    short look-back suffices; other arcs get an exact sort-based pass.
+//!
+//! A tangent touch of a grid line (a double root) either yields two equal
+//! crossings, which bound an empty interval and are skipped, or none at all:
+//! a curve that only touches a cell is not counted as passing it.
+//!
+//! Invalid arcs (non-finite values, a negative axis, `end < start`) draw
+//! nothing. Spans longer than a full turn are cut to one turn.
+
 use crate::arc::Arc;
 use crate::grid::GridSpec;
+use std::cell::RefCell;
+use std::f64::consts::{PI, TAU};
 
-/// Appends to `out` the index of every cell of `spec` that `arc` passes
-/// through, each exactly once, 8-connected, clipped at the grid edge.
-pub fn rasterize_arc(_arc: &Arc, _spec: &GridSpec, _out: &mut Vec<usize>) {
-    todo!()
+/// Radius of curvature, in cells, from which the short look-back of step 4
+/// in the module docs is enough to keep every cell unique.
+pub const SHORT_REVISIT_RADIUS: f64 = 4.0;
+
+/// How many of the most recent cells are compared against a new one.
+const LOOK_BACK: usize = 8;
+
+thread_local! {
+    /// Reused crossing-parameter buffer, so drawing allocates nothing once
+    /// warm (the vote grid draws thousands of arcs per map).
+    static CROSSINGS: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+}
+
+/// One coordinate of an arc as a sinusoid of its parameter: `c + r cos(s - phase)`.
+#[derive(Debug, Clone, Copy)]
+struct Sinusoid {
+    c: f64,
+    r: f64,
+    phase: f64,
+}
+
+impl Sinusoid {
+    fn new(c: f64, cos_coef: f64, sin_coef: f64) -> Sinusoid {
+        Sinusoid {
+            c,
+            r: cos_coef.hypot(sin_coef),
+            phase: sin_coef.atan2(cos_coef),
+        }
+    }
+
+    /// Range of the coordinate over `[s0, s1]`: the ends and any extremum
+    /// (`s = phase + k pi`) inside.
+    fn range(&self, s0: f64, s1: f64, v0: f64, v1: f64) -> (f64, f64) {
+        let (mut lo, mut hi) = (v0.min(v1), v0.max(v1));
+        if self.r > 0.0 {
+            let mut k = ((s0 - self.phase) / PI).ceil();
+            loop {
+                let s = self.phase + k * PI;
+                if s > s1 {
+                    break;
+                }
+                let v = self.c + self.r * (s - self.phase).cos();
+                lo = lo.min(v);
+                hi = hi.max(v);
+                k += 1.0;
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Appends every `s` in `[s0, s1]` where the coordinate crosses an
+    /// integer line `first..=last`.
+    fn crossings(&self, first: i64, last: i64, s0: f64, s1: f64, out: &mut Vec<f64>) {
+        if self.r <= 0.0 || first > last {
+            return;
+        }
+        let inv_r = 1.0 / self.r;
+        for line in first..=last {
+            let u = (line as f64 - self.c) * inv_r;
+            if !(-1.0..=1.0).contains(&u) {
+                continue;
+            }
+            let alpha = u.acos();
+            for root in [self.phase + alpha, self.phase - alpha] {
+                // Shift the root by whole turns into [s0, s1].
+                let mut s = root + ((s0 - root) / TAU).ceil() * TAU;
+                while s <= s1 {
+                    if s >= s0 {
+                        out.push(s);
+                    }
+                    s += TAU;
+                }
+            }
+        }
+    }
+}
+
+/// Appends to `out` the row-major index of every cell of `spec` that `arc`
+/// passes through, in order along the arc (increasing parameter), each
+/// exactly once. Cells are 4- or diagonally adjacent in sequence (no gaps)
+/// except where the arc leaves the grid and comes back; the parts outside
+/// the grid are left out. See the module docs for the method.
+///
+/// ```
+/// use arcmap_core::{raster::rasterize_arc, Arc, GridSpec, Point2};
+/// let spec = GridSpec::new(Point2::new(-1.0, -1.0), 0.01, 200, 200).unwrap();
+/// // A quarter circle of radius 0.5 m about the grid centre.
+/// let arc = Arc { centre: Point2::new(0.0, 0.0), a: 0.5, b: 0.5, axis: 0.0,
+///                 start: 0.0, end: std::f64::consts::FRAC_PI_2 };
+/// let mut cells = Vec::new();
+/// rasterize_arc(&arc, &spec, &mut cells);
+/// // A 4-connected quarter circle crosses about 2 r (1 + 1) / res lines.
+/// assert!(cells.len() > 95 && cells.len() < 105);
+/// ```
+pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
+    let values = [
+        arc.centre.x,
+        arc.centre.y,
+        arc.a,
+        arc.b,
+        arc.axis,
+        arc.start,
+        arc.end,
+    ];
+    if values.iter().any(|v| !v.is_finite()) || arc.a < 0.0 || arc.b < 0.0 || arc.end < arc.start {
+        return;
+    }
+    let inv_res = 1.0 / spec.resolution;
+    let (su, cu) = arc.axis.sin_cos();
+    let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
+    // Cell-unit sinusoids (see `Arc::point_at`).
+    let sx = Sinusoid::new(
+        (arc.centre.x - spec.origin.x) * inv_res,
+        big_a * cu,
+        -big_b * su,
+    );
+    let sy = Sinusoid::new(
+        (arc.centre.y - spec.origin.y) * inv_res,
+        big_a * su,
+        big_b * cu,
+    );
+    let s0 = arc.start - arc.axis;
+    let s1 = s0 + (arc.end - arc.start).min(TAU);
+    let at = |s: f64| -> (f64, f64) {
+        let (sn, cs) = s.sin_cos();
+        (
+            sx.c + big_a * cu * cs - big_b * su * sn,
+            sy.c + big_a * su * cs + big_b * cu * sn,
+        )
+    };
+    let (p0, p1) = (at(s0), at(s1));
+    let (xlo, xhi) = sx.range(s0, s1, p0.0, p1.0);
+    let (ylo, yhi) = sy.range(s0, s1, p0.1, p1.1);
+    let (w, h) = (spec.width as f64, spec.height as f64);
+    if xhi < 0.0 || ylo > h || yhi < 0.0 || xlo > w {
+        return; // entirely outside the grid
+    }
+    let line_span = |lo: f64, hi: f64, max: f64| -> (i64, i64) {
+        (lo.max(0.0).ceil() as i64, hi.min(max).floor() as i64)
+    };
+    let (xa, xb) = line_span(xlo, xhi, w);
+    let (ya, yb) = line_span(ylo, yhi, h);
+
+    let first_new = out.len();
+    CROSSINGS.with(|buf| {
+        let mut crossings = buf.borrow_mut();
+        crossings.clear();
+        sx.crossings(xa, xb, s0, s1, &mut crossings);
+        sy.crossings(ya, yb, s0, s1, &mut crossings);
+        crossings.push(s1);
+        crossings.sort_unstable_by(f64::total_cmp);
+
+        let (width, height) = (spec.width as i64, spec.height as i64);
+        let mut prev = s0;
+        for &s in crossings.iter() {
+            if s <= prev {
+                continue; // empty interval: a double root or a corner pass
+            }
+            let (x, y) = at(0.5 * (prev + s));
+            prev = s;
+            let (col, row) = (x.floor() as i64, y.floor() as i64);
+            if col < 0 || row < 0 || col >= width || row >= height {
+                continue;
+            }
+            let idx = row as usize * spec.width + col as usize;
+            let recent = &out[first_new.max(out.len().saturating_sub(LOOK_BACK))..];
+            if !recent.contains(&idx) {
+                out.push(idx);
+            }
+        }
+    });
+
+    let (rmax, rmin) = (big_a.max(big_b), big_a.min(big_b));
+    let min_curvature_radius = if rmax > 0.0 { rmin * rmin / rmax } else { 0.0 };
+    if s1 - s0 > PI / 2.0 || min_curvature_radius < SHORT_REVISIT_RADIUS {
+        dedup_keep_first(out, first_new);
+    }
+}
+
+/// Removes later repeats of any index in `out[from..]`, keeping the first
+/// occurrence and the order.
+fn dedup_keep_first(out: &mut Vec<usize>, from: usize) {
+    let tail = &out[from..];
+    if tail.len() < 2 {
+        return;
+    }
+    let mut order: Vec<(usize, usize)> = tail.iter().enumerate().map(|(i, &c)| (c, i)).collect();
+    order.sort_unstable();
+    let mut keep = vec![true; tail.len()];
+    for pair in order.windows(2) {
+        if pair[0].0 == pair[1].0 {
+            keep[pair[1].1] = false; // sorted by (cell, position): pair[0] came first
+        }
+    }
+    let mut i = 0;
+    out.retain(|_| {
+        let k = i < from || keep[i - from];
+        i += 1;
+        k
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Point2;
+    use std::collections::HashSet;
+
+    fn spec(w: usize, h: usize) -> GridSpec {
+        GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap()
+    }
+
+    fn cells_of(arc: &Arc, spec: &GridSpec) -> Vec<(i64, i64)> {
+        let mut out = Vec::new();
+        rasterize_arc(arc, spec, &mut out);
+        out.iter()
+            .map(|&i| ((i % spec.width) as i64, (i / spec.width) as i64))
+            .collect()
+    }
+
+    fn on_border(c: (i64, i64), spec: &GridSpec) -> bool {
+        c.0 == 0 || c.1 == 0 || c.0 == spec.width as i64 - 1 || c.1 == spec.height as i64 - 1
+    }
+
+    /// No repeats, and consecutive cells are 8-neighbours unless both lie on
+    /// the grid border (the arc left the grid between them).
+    fn check_path(cells: &[(i64, i64)], spec: &GridSpec) {
+        let set: HashSet<_> = cells.iter().collect();
+        assert_eq!(set.len(), cells.len(), "repeated cell");
+        for w in cells.windows(2) {
+            assert!(
+                adjacent(w[0], w[1]) || (on_border(w[0], spec) && on_border(w[1], spec)),
+                "gap between {:?} and {:?}",
+                w[0],
+                w[1]
+            );
+        }
+    }
+
+    /// The weaker property of arcs that revisit cells (a thin ellipse whose
+    /// two sides share cells, a near-full turn): no repeats, and every cell
+    /// touches an earlier one unless it is a border cell where the arc
+    /// re-enters the grid.
+    fn check_connected_unique(cells: &[(i64, i64)], spec: &GridSpec) {
+        let set: HashSet<_> = cells.iter().collect();
+        assert_eq!(set.len(), cells.len(), "repeated cell");
+        for (i, &c) in cells.iter().enumerate().skip(1) {
+            assert!(
+                cells[..i].iter().any(|&e| adjacent(e, c)) || on_border(c, spec),
+                "cell {c:?} touches no earlier cell"
+            );
+        }
+    }
+
+    fn adjacent(p: (i64, i64), q: (i64, i64)) -> bool {
+        let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+        dx.abs() <= 1 && dy.abs() <= 1 && (dx, dy) != (0, 0)
+    }
+
+    /// A tiny deterministic generator (tests must not depend on a crate).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn random_arcs_are_connected_unique_and_on_the_curve() {
+        let g = spec(300, 240);
+        let mut rng = Lcg(7);
+        for k in 0..3000 {
+            let a = 0.02 + rng.next() * 2.0;
+            let b = if rng.next() < 0.4 {
+                a
+            } else {
+                a * (0.05 + 0.95 * rng.next())
+            };
+            let start = rng.next() * 20.0 - 10.0;
+            let arc = Arc {
+                centre: Point2::new(rng.next() * 4.0 - 0.5, rng.next() * 3.4 - 0.5),
+                a,
+                b,
+                axis: rng.next() * 7.0 - 3.5,
+                start,
+                end: start + rng.next() * if rng.next() < 0.2 { 7.0 } else { 0.8 },
+            };
+            let cells = cells_of(&arc, &g);
+            check_connected_unique(&cells, &g);
+            // Every listed cell is within rounding distance of the curve
+            // (checked on a subset: dense sampling is slow).
+            if k % 6 == 0 {
+                let span = (arc.end - arc.start).min(TAU);
+                let n = ((span * a.max(b) / 0.0005).ceil() as usize).max(8);
+                let samples: Vec<Point2> = (0..=n)
+                    .map(|i| arc.point_at(arc.start + span * i as f64 / n as f64))
+                    .collect();
+                for &(c, r) in &cells {
+                    let p = g.cell_centre(c as usize, r as usize);
+                    let best = samples
+                        .iter()
+                        .map(|q| (q - p).norm())
+                        .fold(f64::INFINITY, f64::min);
+                    assert!(best <= 0.01 * 0.7072 + 0.0005, "cell off curve");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn thesis_like_arcs_are_paths() {
+        // Circles of 5.7 cm to 5 m over +-12.5 degrees and crosstalk
+        // ellipses (foci 9 cm apart) over +-20 degrees, at 1 cm cells:
+        // consecutive cells touch, none repeats.
+        let g = spec(1000, 800);
+        let mut rng = Lcg(3);
+        for k in 0..4000 {
+            let bearing = rng.next() * 20.0 - 10.0;
+            let centre = Point2::new(rng.next() * 12.0 - 1.0, rng.next() * 10.0 - 1.0);
+            let arc = if k % 2 == 0 {
+                let r = 0.057 + rng.next() * 4.95;
+                let h = 12.5_f64.to_radians();
+                Arc {
+                    centre,
+                    a: r,
+                    b: r,
+                    axis: 0.0,
+                    start: bearing - h,
+                    end: bearing + h,
+                }
+            } else {
+                let a = 0.0455 + rng.next() * 4.95;
+                let h = 20_f64.to_radians();
+                Arc {
+                    centre,
+                    a,
+                    b: (a * a - 0.045 * 0.045).sqrt(),
+                    axis: bearing - std::f64::consts::FRAC_PI_2,
+                    start: bearing - h,
+                    end: bearing + h,
+                }
+            };
+            check_path(&cells_of(&arc, &g), &g);
+        }
+    }
+
+    #[test]
+    fn dense_sampling_finds_no_cell_the_raster_misses() {
+        let g = spec(400, 400);
+        let mut rng = Lcg(11);
+        for _ in 0..300 {
+            let a = 0.05 + rng.next() * 1.5;
+            let start = rng.next() * TAU;
+            let arc = Arc {
+                centre: Point2::new(2.0, 2.0),
+                a,
+                b: a * (0.3 + 0.7 * rng.next()),
+                axis: rng.next() * TAU,
+                start,
+                end: start + 0.7,
+            };
+            let cells: HashSet<_> = cells_of(&arc, &g).into_iter().collect();
+            let n = 20000;
+            for k in 0..=n {
+                let t = arc.start + (arc.end - arc.start) * k as f64 / n as f64;
+                let p = arc.point_at(t);
+                // Points well inside a cell (not near a line) must be listed.
+                let fx = p.x / 0.01;
+                let fy = p.y / 0.01;
+                let margin = 1e-6;
+                if (fx - fx.round()).abs() > margin && (fy - fy.round()).abs() > margin {
+                    if let Some((c, r)) = g.cell_of(&p) {
+                        assert!(cells.contains(&(c as i64, r as i64)), "missed a cell");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn axis_aligned_circle_matches_known_cells() {
+        // Radius 30 cells about a cell corner, ends just inside the first
+        // and last cells: 29 vertical and 29 horizontal lines are crossed
+        // and the arc passes exactly through the grid corners (44, 38) and
+        // (38, 44) (an 18-24-30 triangle), where it steps diagonally: 57.
+        let g = spec(100, 100);
+        let arc = Arc {
+            centre: Point2::new(0.2, 0.2),
+            a: 0.3,
+            b: 0.3,
+            axis: 0.0,
+            start: 0.001,
+            end: PI / 2.0 - 0.001,
+        };
+        let cells = cells_of(&arc, &g);
+        assert_eq!(cells.len(), 57);
+        assert_eq!(cells[0], (49, 20));
+        assert_eq!(*cells.last().unwrap(), (20, 49));
+    }
+
+    #[test]
+    fn rotated_ellipse_is_drawn_rotated() {
+        // Major axis along +y: the parameter t = pi/2 (along the axis) lies
+        // a = 0.4949 m above the centre, t = 0 lies b = 0.2 m to the right.
+        let g = spec(200, 200);
+        let arc = Arc {
+            centre: Point2::new(1.0, 1.0),
+            a: 0.4949,
+            b: 0.2,
+            axis: PI / 2.0,
+            start: PI / 2.0 - 0.05,
+            end: PI / 2.0 + 0.05,
+        };
+        let cells = cells_of(&arc, &g);
+        assert!(
+            cells.iter().all(|&(_, r)| r == 149 || r == 148),
+            "{cells:?}"
+        );
+        let arc2 = Arc {
+            start: -0.05,
+            end: 0.05,
+            ..arc
+        };
+        let cells2 = cells_of(&arc2, &g);
+        assert!(cells2.iter().all(|&(c, _)| c == 120 || c == 119));
+    }
+
+    #[test]
+    fn clipped_at_grid_edge_and_outside_draws_nothing() {
+        let g = spec(50, 50);
+        let arc = Arc {
+            centre: Point2::new(0.25, 0.25),
+            a: 0.4,
+            b: 0.4,
+            axis: 0.0,
+            start: 0.0,
+            end: TAU,
+        };
+        assert!(cells_of(&arc, &g).is_empty(), "circle around the grid");
+        let arc = Arc {
+            a: 0.3,
+            b: 0.3,
+            ..arc
+        };
+        let cells = cells_of(&arc, &g);
+        assert!(!cells.is_empty());
+        assert!(cells
+            .iter()
+            .all(|&(c, r)| (0..50).contains(&c) && (0..50).contains(&r)));
+        check_connected_unique(&cells, &g);
+        let far = Arc {
+            centre: Point2::new(10.0, 10.0),
+            ..arc
+        };
+        assert!(cells_of(&far, &g).is_empty());
+    }
+
+    #[test]
+    fn full_circle_lists_each_cell_once() {
+        let g = spec(100, 100);
+        for r in [0.005, 0.013, 0.05, 0.31] {
+            let arc = Arc {
+                centre: Point2::new(0.503, 0.497),
+                a: r,
+                b: r,
+                axis: 0.3,
+                start: 0.0,
+                end: 3.0 * TAU,
+            };
+            let cells = cells_of(&arc, &g);
+            check_connected_unique(&cells, &g);
+            if r >= 0.05 {
+                check_path(&cells, &g);
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_arcs_draw_nothing() {
+        let g = spec(10, 10);
+        let ok = Arc {
+            centre: Point2::new(0.05, 0.05),
+            a: 0.03,
+            b: 0.03,
+            axis: 0.0,
+            start: 0.0,
+            end: 1.0,
+        };
+        for bad in [
+            Arc { a: f64::NAN, ..ok },
+            Arc { end: -1.0, ..ok },
+            Arc { b: -0.1, ..ok },
+            Arc {
+                start: f64::NEG_INFINITY,
+                ..ok
+            },
+        ] {
+            assert!(cells_of(&bad, &g).is_empty());
+        }
+        assert!(!cells_of(&ok, &g).is_empty());
+    }
+
+    #[test]
+    fn appends_after_existing_content() {
+        let g = spec(100, 100);
+        let arc = Arc {
+            centre: Point2::new(0.5, 0.5),
+            a: 0.2,
+            b: 0.2,
+            axis: 0.0,
+            start: 0.0,
+            end: 1.0,
+        };
+        let mut a = Vec::new();
+        rasterize_arc(&arc, &g, &mut a);
+        let mut b = a.clone();
+        rasterize_arc(&arc, &g, &mut b);
+        assert_eq!(b.len(), 2 * a.len());
+        assert_eq!(&b[a.len()..], &a[..]);
+    }
 }
