@@ -1,16 +1,263 @@
-//! (in progress) Wall following, Appendix B.
+//! Wall following (WF), thesis Appendix B and section 4.1, after the MATLAB
+//! `wall_foll2` (steps) and `wall_foll_map` (measurement poses).
+//!
+//! The robot keeps the followed wall on its left (`+y` of its own frame):
+//!
+//! 1. Sixteen looks, 22.5 degrees apart, from the start; the nearest range
+//!    gives the wall's direction.
+//! 2. First step: move along that direction until the wall is 60 cm away,
+//!    then turn -90 degrees (the wall is now on the left).
+//! 3. Until near the start or out of steps, measure `r1` ahead and `r2` to
+//!    the left and apply (a) `r2 > 80 cm`: the wall is lost, turn +90 and
+//!    move in three recorded steps; (b) else `r1 > 60 cm`: step ahead and
+//!    correct sideways by `r2 - 60 cm` toward the wall; (c) else turn -90
+//!    (an inner corner), without recording a step.
+//!
+//! `wall_foll2` works in the pixel frame (y down) with `x += d cosd(b)`,
+//! `y -= d sind(b)`: bearings are counter-clockwise in the y-up world frame,
+//! so the rules carry over unchanged in metres and radians. Choices where
+//! text and code disagree or are silent (each a field of
+//! [`WallFollowParams`]):
+//!
+//! - **Start**: the code's pixel (column 60, row 100), converted with the
+//!   rooms' convention (pixel centre at `(c - 0.5, 210.5 - r)` cm):
+//!   (0.595, 1.105) m, initial bearing 0.
+//! - **Step**: 14 cm, the code's (the text says 15), since the thesis's
+//!   figures and measurement counts were made with the code.
+//! - **Lost wall**: 20 + 20 + 24 cm, the code's (the text says 3 x 20).
+//! - **Stop**: within 20 cm of the start (Euclidean, as the text says "at
+//!   20 cm distance"; the code's per-axis box would allow 28 cm) once more
+//!   than 10 steps are made, or at the 100-step limit (the code's
+//!   `while step_no < 100`; a lost-wall move may record its three steps past
+//!   it, as in the code).
+//! - **Ranges** come from [`planner_range`] (nearest hit in the beam, no
+//!   noise; see THESIS-NOTES). A look that meets nothing counts as infinitely
+//!   far (`sonarPut_d` would return 0, which `wall_foll2` treats as a miss in
+//!   the first look only).
+//! - The code truncates every move to whole pixels (`fix`); here positions
+//!   are continuous.
+//! - **Measurement poses**: the steps are interpolated ten to one (each step
+//!   plus nine evenly spaced points before the next), linearly, standing in
+//!   for MATLAB's `interp` (a low-pass FIR that overshoots at turns). The
+//!   pair's bearing is the heading + 90 degrees (`b_array1 = wf(3,:)+90`:
+//!   facing the followed wall), interpolated linearly too; headings are kept
+//!   unwrapped (accumulated turns, as in the code), so a turn sweeps the
+//!   bearing the short way. The last step is a pose as well, so `n` steps
+//!   give `10 (n - 1) + 1` poses.
+//! - **Time**: pose `i` is measured at `i * 4 * firing_interval` (four
+//!   firings per pose).
+
+use crate::sonar::planner_range;
 use crate::SimError;
-use arcmap_core::{PairPose, SensorParams, World};
+use arcmap_core::{PairPose, Point2, SensorParams, Vector2, World};
+use std::f64::consts::FRAC_PI_2;
 
-/// Wall-following parameters.
-#[derive(Debug, Clone, Default)]
-pub struct WallFollowParams {}
+/// Parameters of the wall follower; defaults are the thesis's (see the
+/// module doc for the choices).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallFollowParams {
+    /// Start position, metres (thesis pixel (60, 100) = (0.595, 1.105) m).
+    pub start: Point2,
+    /// Initial bearing of the first look, radians (0).
+    pub start_bearing: f64,
+    /// Number of initial looks, evenly spread over the circle (16).
+    pub initial_looks: u32,
+    /// Distance kept to the followed wall, metres (0.60).
+    pub stand_off: f64,
+    /// Left range above which the wall counts as lost, metres (0.80).
+    pub lost_wall: f64,
+    /// Range ahead at or below which the robot turns -90 degrees, metres (0.60).
+    pub ahead_limit: f64,
+    /// Step ahead, metres (0.14, the code's; the text says 0.15).
+    pub step: f64,
+    /// The moves after a +90 degree turn when the wall is lost, metres, each
+    /// recorded as a step (0.20, 0.20, 0.24, the code's; the text 3 x 0.20).
+    pub lost_wall_moves: [f64; 3],
+    /// Stop when a step is within this distance of the start, metres (0.20).
+    pub stop_radius: f64,
+    /// ... once more than this many steps are made (10).
+    pub min_steps: u32,
+    /// Step limit (100): no new decision is taken once this many steps
+    /// (counting the first) would be reached.
+    pub max_steps: u32,
+    /// Measurement poses per step interval (10: the step plus nine between).
+    pub interpolation: u32,
+}
 
-/// Plans wall-following poses.
+impl Default for WallFollowParams {
+    fn default() -> Self {
+        WallFollowParams {
+            start: Point2::new(0.595, 1.105),
+            start_bearing: 0.0,
+            initial_looks: 16,
+            stand_off: 0.60,
+            lost_wall: 0.80,
+            ahead_limit: 0.60,
+            step: 0.14,
+            lost_wall_moves: [0.20, 0.20, 0.24],
+            stop_radius: 0.20,
+            min_steps: 10,
+            max_steps: 100,
+            interpolation: 10,
+        }
+    }
+}
+
+/// One step of the wall follower: where the robot stands and its heading
+/// (radians, counter-clockwise from +x, unwrapped; the followed wall is at
+/// `heading + pi/2`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Position, metres.
+    pub position: Point2,
+    /// Heading, radians (accumulated turns, not wrapped).
+    pub heading: f64,
+}
+
+fn dir(angle: f64) -> Vector2 {
+    Vector2::new(angle.cos(), angle.sin())
+}
+
+fn check(params: &WallFollowParams) -> Result<(), String> {
+    let nums = [
+        ("start.x", params.start.x),
+        ("start.y", params.start.y),
+        ("start_bearing", params.start_bearing),
+        ("stand_off", params.stand_off),
+        ("lost_wall", params.lost_wall),
+        ("ahead_limit", params.ahead_limit),
+        ("step", params.step),
+        ("stop_radius", params.stop_radius),
+    ];
+    for (name, v) in nums {
+        if !v.is_finite() {
+            return Err(format!("{name} is not finite"));
+        }
+    }
+    if params.step <= 0.0 || params.stand_off <= 0.0 {
+        return Err("step and stand_off must be positive".into());
+    }
+    if params.initial_looks == 0 || params.interpolation == 0 {
+        return Err("initial_looks and interpolation must be positive".into());
+    }
+    if params.lost_wall_moves.iter().any(|m| !m.is_finite()) {
+        return Err("lost_wall_moves must be finite".into());
+    }
+    Ok(())
+}
+
+/// The wall follower's steps in `world` (thesis `wall_foll2`).
+pub fn steps(
+    world: &World,
+    sensor: &SensorParams,
+    params: &WallFollowParams,
+) -> Result<Vec<Step>, SimError> {
+    let unsupported = |why: String| SimError::Unsupported {
+        planner: "wf".into(),
+        world: world.name.clone(),
+        why,
+    };
+    check(params).map_err(unsupported)?;
+    crate::sonar::validate(sensor)?;
+    let range = |p: &Point2, b: f64| planner_range(world, p, b, sensor).unwrap_or(f64::INFINITY);
+
+    // 1. Initial looks; the first minimum wins (MATLAB's `min`).
+    let n = params.initial_looks;
+    let mut nearest: Option<(f64, f64)> = None;
+    for k in 0..n {
+        let b = params.start_bearing + std::f64::consts::TAU * k as f64 / n as f64;
+        let r = range(&params.start, b);
+        if r.is_finite() && nearest.is_none_or(|(best, _)| r < best) {
+            nearest = Some((r, b));
+        }
+    }
+    let (md, wall_dir) =
+        nearest.ok_or_else(|| unsupported("no wall is in reach of the start".into()))?;
+
+    // 2. First step.
+    let mut pos = params.start + dir(wall_dir) * (md - params.stand_off);
+    let mut heading = wall_dir - FRAC_PI_2;
+    let mut out = vec![Step {
+        position: pos,
+        heading,
+    }];
+
+    // 3. Follow the wall. `out.len() + 1` is the code's `step_no`.
+    while out.len() + 1 < params.max_steps as usize {
+        let ahead = range(&pos, heading);
+        let left = range(&pos, heading + FRAC_PI_2);
+        if left > params.lost_wall {
+            heading += FRAC_PI_2;
+            for m in params.lost_wall_moves {
+                pos += dir(heading) * m;
+                out.push(Step {
+                    position: pos,
+                    heading,
+                });
+            }
+        } else if ahead > params.ahead_limit {
+            pos += dir(heading) * params.step;
+            pos += dir(heading + FRAC_PI_2) * (left - params.stand_off);
+            out.push(Step {
+                position: pos,
+                heading,
+            });
+        } else {
+            heading -= FRAC_PI_2;
+        }
+        if out.len() + 1 > params.min_steps as usize
+            && (pos - params.start).norm() < params.stop_radius
+        {
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// The measurement poses along `steps`: `interpolation` per step interval
+/// (the step itself and the points between, linearly interpolated, bearing
+/// included), plus the last step; the pair faces the followed wall
+/// (bearing = heading + pi/2). Pose `i` has id `i` and time
+/// `i * 4 * firing_interval`.
+pub fn poses_from_steps(steps: &[Step], interpolation: u32, firing_interval: f64) -> Vec<PairPose> {
+    let m = interpolation.max(1) as usize;
+    let mut out = Vec::with_capacity(steps.len().saturating_sub(1) * m + 1);
+    let mut push = |p: Point2, heading: f64| {
+        let i = out.len();
+        out.push(PairPose {
+            id: i as u32,
+            position: p,
+            bearing: heading + FRAC_PI_2,
+            time: i as f64 * 4.0 * firing_interval,
+        });
+    };
+    for w in steps.windows(2) {
+        let (s0, s1) = (&w[0], &w[1]);
+        for j in 0..m {
+            let f = j as f64 / m as f64;
+            push(
+                s0.position + (s1.position - s0.position) * f,
+                s0.heading + (s1.heading - s0.heading) * f,
+            );
+        }
+    }
+    if let Some(last) = steps.last() {
+        push(last.position, last.heading);
+    }
+    out
+}
+
+/// The wall-following measurement poses in `world` (steps per
+/// `wall_foll2`, interpolated per `wall_foll_map`).
 pub fn plan(
-    _world: &World,
-    _sensor: &SensorParams,
-    _params: &WallFollowParams,
+    world: &World,
+    sensor: &SensorParams,
+    params: &WallFollowParams,
 ) -> Result<Vec<PairPose>, SimError> {
-    todo!()
+    let steps = steps(world, sensor, params)?;
+    Ok(poses_from_steps(
+        &steps,
+        params.interpolation,
+        sensor.firing_interval,
+    ))
 }
