@@ -1,1 +1,480 @@
-//! (in progress)
+//! BU: the Bayesian update of an occupancy grid (Elfes and Moravec), thesis
+//! section 3.1 and the MATLAB `wall_foll_b_map` / `sonarPut5_d`.
+//!
+//! Each echo updates the cells of its beam's cone (within the half-beamwidth
+//! theta_0 of the line of sight, out to r + r_eps) with
+//! - p_O = O_r(sigma) O_a(theta), O_r = 1 - ((sigma - r) / r_eps)^2 on
+//!   `[r - r_eps, r + r_eps]`, O_a = 1 - (theta / theta_0)^2;
+//! - p_E = E_r(sigma) E_a(theta), E_r = 1 - ((sigma - r_min) / (r - r_eps -
+//!   r_min))^2 on `[r_min, r - r_eps]`, E_a = O_a;
+//!
+//! and each array is updated by `p := p + p_r - p p_r` (the probabilistic
+//! OR, `1 - (1 - p)(1 - p_r)`), starting from 0.
+//!
+//! # Choices where the thesis is vague or its code disagrees
+//! - **r_min in E_r.** The code drops it (`1 - (sig/(R-epsi))^2`); the text
+//!   keeps it. Default: the text (`r_min` = 5.7 cm); `r_min = 0` gives the
+//!   code. It only changes the emptiness array, which is not scored.
+//! - **Angular factor for occupancy.** The code uses E_a for p_O; the text's
+//!   O_a is the same function, so there is nothing to choose.
+//! - **Start value and update rule.** 0 and `p + p_r - p p_r`, as text and
+//!   code agree.
+//! - **Bearing difference.** The code subtracts the bearing without wrapping,
+//!   which drops half the cone of beams looking along +x. Here the angle of a
+//!   cell from the line of sight is `atan2(u x d, u . d)` for the unit line
+//!   of sight `u` and the offset `d`: wrapped by construction.
+//! - **r_eps.** 2 cm (`epsi=2`).
+//! - **Bistatic echoes.** `sonarPut5_d` gives BU, for `ab`/`ba`, the pair
+//!   centre and the ellipse's semi-minor axis `sqrt((d/2)^2 - 4.5^2)`: the
+//!   exact distance from the centre to the ellipse along the line of sight
+//!   (which is perpendicular to the pair). Default
+//!   ([`BistaticModel::CentreCone`]): as the code, a cone from the pair
+//!   centre with that range. [`BistaticModel::Ellipse`] instead measures
+//!   sigma as half the path through the cell, `(|P - T| + |P - R|) / 2`,
+//!   against the semi-major axis, so the occupied band follows the exact
+//!   ellipse; angles are still taken about the pair centre.
+//! - **Cell positions.** Cell centres in metres (the code uses integer pixel
+//!   coordinates); cells on the cone's edges (`|theta| = theta_0`,
+//!   `|sigma - r| = r_eps`) get a factor 0 and are untouched.
+//! - **What is scored.** Only the occupancy array ([`occupancy`]), as in the
+//!   code; [`emptiness`] gives the other one.
+//!
+//! # Speed and determinism
+//! The cone is visited row by row over only the annulus of radii that can
+//! give a non-zero factor (for occupancy `[r - r_eps, r + r_eps]`), with the
+//! line of sight's sine and cosine computed once per echo. Rows are split
+//! into blocks processed in parallel; within a cell the echoes are applied
+//! in input order, so the result is bit-identical with any thread count.
+
+use crate::echo::Echo;
+use crate::geometry::Point2;
+use crate::grid::GridSpec;
+use crate::map::Map;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// How a bistatic (crosstalk) echo enters the update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BistaticModel {
+    /// A cone from the pair centre with range the semi-minor axis, as
+    /// `sonarPut5_d` does (the default).
+    CentreCone,
+    /// The exact ellipse: sigma is half the path through the cell.
+    Ellipse,
+    /// Ignore bistatic echoes.
+    Skip,
+}
+
+/// Parameters of the Bayesian update.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct BuParams {
+    /// Maximum range error r_eps, metres (2 cm, the code's `epsi=2`).
+    pub range_error: f64,
+    /// Near-field limit r_min of E_r, metres (5.7 cm, the text; 0 gives the
+    /// code's E_r).
+    pub r_min: f64,
+    /// How bistatic echoes are used.
+    pub bistatic: BistaticModel,
+}
+
+impl Default for BuParams {
+    fn default() -> Self {
+        BuParams {
+            range_error: 0.02,
+            r_min: 0.057,
+            bistatic: BistaticModel::CentreCone,
+        }
+    }
+}
+
+/// Which of the two probability arrays to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Which {
+    Occupied,
+    Empty,
+}
+
+/// One echo prepared for the update.
+#[derive(Debug, Clone, Copy)]
+struct Beam {
+    /// Apex of the cone (sensor or pair centre), metres.
+    apex: Point2,
+    /// Unit line of sight.
+    cos_b: f64,
+    sin_b: f64,
+    half_beamwidth: f64,
+    /// Range r (CentreCone/monostatic) or semi-major axis (Ellipse), metres.
+    range: f64,
+    /// Foci for the exact ellipse (`None`: circular range about the apex).
+    foci: Option<(Point2, Point2)>,
+    /// Radii about the apex that can give a non-zero factor.
+    r_lo: f64,
+    r_hi: f64,
+    /// Rows of the grid it covers (inclusive).
+    row0: usize,
+    row1: usize,
+}
+
+/// The occupancy probabilities p_O after all `echoes`, in `[0, 1]`.
+///
+/// ```
+/// use arcmap_core::{Echo, Firing, GridSpec, Point2};
+/// use arcmap_core::bu::{occupancy, BuParams};
+/// let s = Point2::new(0.0, 0.0);
+/// let echo = Echo {
+///     time: 0.0, pair_id: 0, firing: Firing::Aa, transmitter: s, receiver: s,
+///     pair_position: s, bearing: 0.0, half_beamwidth: 12.5_f64.to_radians(),
+///     path_length: 2.0,
+/// };
+/// let spec = GridSpec::new(Point2::new(-0.5, -1.5), 0.01, 300, 300).unwrap();
+/// let map = occupancy(&[echo], &spec, &BuParams::default());
+/// let (c, r) = spec.cell_of(&Point2::new(1.0, 0.001)).unwrap();
+/// assert!(map.values[spec.index(c, r)] > 0.9);
+/// ```
+pub fn occupancy(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map {
+    update(echoes, spec, params, Which::Occupied)
+}
+
+/// The emptiness probabilities p_E after all `echoes`, in `[0, 1]`.
+pub fn emptiness(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map {
+    update(echoes, spec, params, Which::Empty)
+}
+
+fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Option<Beam> {
+    echo.validate().ok()?;
+    let eps = params.range_error;
+    let half_path = echo.path_length / 2.0;
+    let (apex, range, foci) = if echo.firing.is_monostatic() || echo.transmitter == echo.receiver {
+        (echo.transmitter, half_path, None)
+    } else {
+        let centre = echo.transmitter + (echo.receiver - echo.transmitter) / 2.0;
+        let c = (echo.receiver - echo.transmitter).norm() / 2.0;
+        match params.bistatic {
+            BistaticModel::Skip => return None,
+            BistaticModel::CentreCone => (centre, (half_path * half_path - c * c).sqrt(), None),
+            BistaticModel::Ellipse => (centre, half_path, Some((echo.transmitter, echo.receiver))),
+        }
+    };
+    if !(range.is_finite() && range > 0.0) {
+        return None;
+    }
+    let (r_lo, r_hi) = match which {
+        Which::Occupied => ((range - eps).max(0.0), range + eps),
+        Which::Empty => {
+            if range - eps <= params.r_min {
+                return None;
+            }
+            (params.r_min.max(0.0), range - eps)
+        }
+    };
+    // For the ellipse, the band of half-paths [lo, hi] lies within distance
+    // [sqrt(lo^2 - c^2), hi] of the centre.
+    let (r_lo, r_hi) = match foci {
+        Some((t, r)) => {
+            let c2 = ((r - t).norm() / 2.0).powi(2);
+            ((r_lo * r_lo - c2).max(0.0).sqrt(), r_hi)
+        }
+        None => (r_lo, r_hi),
+    };
+    let y_lo = apex.y - r_hi;
+    let y_hi = apex.y + r_hi;
+    let ext = spec.extent();
+    if y_hi < ext.min.y || y_lo > ext.max.y {
+        return None;
+    }
+    let row0 = spec.clamped_cell(&Point2::new(apex.x, y_lo)).1;
+    let row1 = spec.clamped_cell(&Point2::new(apex.x, y_hi)).1;
+    let (sin_b, cos_b) = echo.bearing.sin_cos();
+    Some(Beam {
+        apex,
+        cos_b,
+        sin_b,
+        half_beamwidth: echo.half_beamwidth,
+        range,
+        foci,
+        r_lo,
+        r_hi,
+        row0,
+        row1,
+    })
+}
+
+/// Rows per parallel block: large enough to amortise the per-block scan of
+/// the beams, small enough to balance two to many threads.
+const ROW_BLOCK: usize = 8;
+
+fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> Map {
+    let beams: Vec<Beam> = echoes
+        .iter()
+        .filter_map(|e| beam_of(e, spec, params, which))
+        .collect();
+    let width = spec.width;
+    let mut values = vec![0.0f64; spec.len()];
+    values
+        .par_chunks_mut(width * ROW_BLOCK)
+        .enumerate()
+        .for_each(|(block, chunk)| {
+            let first_row = block * ROW_BLOCK;
+            let rows = chunk.len() / width;
+            let last_row = first_row + rows - 1;
+            for beam in &beams {
+                if beam.row1 < first_row || beam.row0 > last_row {
+                    continue;
+                }
+                let r0 = beam.row0.max(first_row);
+                let r1 = beam.row1.min(last_row);
+                for row in r0..=r1 {
+                    let line = &mut chunk[(row - first_row) * width..(row - first_row + 1) * width];
+                    update_row(line, row, beam, spec, params, which);
+                }
+            }
+        });
+    Map {
+        spec: *spec,
+        values: values.into_iter().map(|v| v as f32).collect(),
+    }
+}
+
+/// Applies one beam to one grid row.
+#[inline]
+fn update_row(
+    line: &mut [f64],
+    row: usize,
+    beam: &Beam,
+    spec: &GridSpec,
+    params: &BuParams,
+    which: Which,
+) {
+    let res = spec.resolution;
+    let y = spec.origin.y + (row as f64 + 0.5) * res;
+    let dy = y - beam.apex.y;
+    let outer2 = beam.r_hi * beam.r_hi - dy * dy;
+    if outer2 < 0.0 {
+        return;
+    }
+    let outer = outer2.sqrt();
+    let inner2 = beam.r_lo * beam.r_lo - dy * dy;
+    let inner = if inner2 > 0.0 { inner2.sqrt() } else { 0.0 };
+    // The annulus meets this row in [-outer, -inner] and [inner, outer]
+    // (one interval when inner is 0); cells whose centres lie there.
+    let to_col = |x: f64| (x - spec.origin.x) / res - 0.5;
+    let max_col = spec.width as f64 - 1.0;
+    let mut spans = [(0.0f64, 0.0f64); 2];
+    let n = if inner == 0.0 {
+        spans[0] = (beam.apex.x - outer, beam.apex.x + outer);
+        1
+    } else {
+        spans[0] = (beam.apex.x - outer, beam.apex.x - inner);
+        spans[1] = (beam.apex.x + inner, beam.apex.x + outer);
+        2
+    };
+    let eps = params.range_error;
+    let theta0 = beam.half_beamwidth;
+    for &(x0, x1) in &spans[..n] {
+        let c0 = to_col(x0).ceil().max(0.0);
+        let c1 = to_col(x1).floor().min(max_col);
+        if c1 < c0 {
+            continue;
+        }
+        let (c0, c1) = (c0 as usize, c1 as usize);
+        for (col, p) in line.iter_mut().enumerate().take(c1 + 1).skip(c0) {
+            let x = spec.origin.x + (col as f64 + 0.5) * res;
+            let dx = x - beam.apex.x;
+            let along = dx * beam.cos_b + dy * beam.sin_b;
+            if along <= 0.0 {
+                continue;
+            }
+            let across = beam.cos_b * dy - beam.sin_b * dx;
+            // Wrapped angle from the line of sight, without a bearing
+            // subtraction (the thesis code's unwrapped difference is a bug).
+            let theta = across.atan2(along);
+            if theta.abs() >= theta0 {
+                continue;
+            }
+            let angular = 1.0 - (theta / theta0).powi(2);
+            let sigma = match beam.foci {
+                None => (dx * dx + dy * dy).sqrt(),
+                Some((t, r)) => {
+                    let p = Point2::new(x, y);
+                    ((p - t).norm() + (p - r).norm()) / 2.0
+                }
+            };
+            let radial = match which {
+                Which::Occupied => {
+                    let u = (sigma - beam.range) / eps;
+                    if u.abs() >= 1.0 {
+                        continue;
+                    }
+                    1.0 - u * u
+                }
+                Which::Empty => {
+                    let top = beam.range - eps;
+                    if sigma < params.r_min || sigma > top {
+                        continue;
+                    }
+                    let u = (sigma - params.r_min) / (top - params.r_min);
+                    1.0 - u * u
+                }
+            };
+            let q = radial * angular;
+            if q > 0.0 {
+                *p = *p + q - *p * q;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::Firing;
+
+    fn mono(at: (f64, f64), bearing_deg: f64, range: f64) -> Echo {
+        let s = Point2::new(at.0, at.1);
+        Echo {
+            time: 0.0,
+            pair_id: 0,
+            firing: Firing::Aa,
+            transmitter: s,
+            receiver: s,
+            pair_position: s,
+            bearing: bearing_deg.to_radians(),
+            half_beamwidth: 12.5_f64.to_radians(),
+            path_length: 2.0 * range,
+        }
+    }
+
+    fn spec() -> GridSpec {
+        GridSpec::new(Point2::new(-2.0, -2.0), 0.01, 400, 400).unwrap()
+    }
+
+    fn value(map: &Map, x: f64, y: f64) -> f32 {
+        let (c, r) = map.spec.cell_of(&Point2::new(x, y)).unwrap();
+        map.values[map.spec.index(c, r)]
+    }
+
+    #[test]
+    fn values_stay_in_unit_interval() {
+        let echoes: Vec<Echo> = (0..200)
+            .map(|k| {
+                mono(
+                    (0.01 * (k % 7) as f64, 0.0),
+                    (k * 13) as f64,
+                    1.0 + 0.001 * k as f64,
+                )
+            })
+            .collect();
+        for map in [
+            occupancy(&echoes, &spec(), &BuParams::default()),
+            emptiness(&echoes, &spec(), &BuParams::default()),
+        ] {
+            assert!(map.values.iter().all(|&v| (0.0..=1.0).contains(&v)));
+            assert!(map.values.iter().any(|&v| v > 0.99));
+        }
+    }
+
+    #[test]
+    fn measured_range_on_los_is_occupied_and_beyond_is_untouched() {
+        let map = occupancy(
+            &[mono((0.0, 0.0), 90.0, 1.0)],
+            &spec(),
+            &BuParams::default(),
+        );
+        assert!(value(&map, 0.001, 1.001) > 0.9);
+        // Beyond r + r_eps and short of r - r_eps: nothing.
+        let sp = map.spec;
+        for row in 0..sp.height {
+            for col in 0..sp.width {
+                let c = sp.cell_centre(col, row);
+                let d = c.coords.norm();
+                if (d - 1.0).abs() >= 0.02 {
+                    assert_eq!(map.values[sp.index(col, row)], 0.0, "{c:?}");
+                }
+            }
+        }
+        let empty = emptiness(
+            &[mono((0.0, 0.0), 90.0, 1.0)],
+            &spec(),
+            &BuParams::default(),
+        );
+        assert!(value(&empty, 0.001, 0.5) > 0.5);
+        assert_eq!(value(&empty, 0.001, 1.001), 0.0);
+        assert_eq!(value(&empty, 0.001, 0.03), 0.0); // inside r_min
+    }
+
+    #[test]
+    fn cone_respects_half_beamwidth_around_bearing_zero() {
+        // Bearing 0: the cone straddles the +x axis, where an unwrapped
+        // bearing difference would lose the half below it.
+        let map = occupancy(&[mono((0.0, 0.0), 0.0, 1.0)], &spec(), &BuParams::default());
+        let half = 12.5_f64.to_radians();
+        for deg in [-12.0f64, -6.0, -1.0, 1.0, 6.0, 12.0] {
+            let a = deg.to_radians();
+            assert!(value(&map, a.cos(), a.sin()) > 0.0, "{deg}");
+        }
+        for deg in [-14.0f64, 14.0, 180.0] {
+            let a = deg.to_radians();
+            assert_eq!(value(&map, a.cos(), a.sin()), 0.0, "{deg}");
+        }
+        // Symmetric about the line of sight.
+        let up = value(&map, (half / 2.0).cos(), (half / 2.0).sin());
+        let down = value(&map, (half / 2.0).cos(), -(half / 2.0).sin());
+        assert!((up - down).abs() < 0.05, "{up} {down}");
+    }
+
+    #[test]
+    fn bistatic_centre_cone_uses_semi_minor_axis() {
+        let t = Point2::new(-0.045, 0.0);
+        let r = Point2::new(0.045, 0.0);
+        let b = 1.0f64;
+        let a = (b * b + 0.045f64 * 0.045).sqrt();
+        let echo = Echo {
+            time: 0.0,
+            pair_id: 0,
+            firing: Firing::Ab,
+            transmitter: t,
+            receiver: r,
+            pair_position: Point2::origin(),
+            bearing: std::f64::consts::FRAC_PI_2,
+            half_beamwidth: 12.5_f64.to_radians(),
+            path_length: 2.0 * a,
+        };
+        for model in [BistaticModel::CentreCone, BistaticModel::Ellipse] {
+            let p = BuParams {
+                bistatic: model,
+                ..BuParams::default()
+            };
+            let map = occupancy(&[echo], &spec(), &p);
+            assert!(value(&map, 0.001, 1.001) > 0.9, "{model:?}");
+            assert_eq!(value(&map, 0.001, 1.05), 0.0, "{model:?}");
+        }
+        let skip = BuParams {
+            bistatic: BistaticModel::Skip,
+            ..BuParams::default()
+        };
+        assert_eq!(occupancy(&[echo], &spec(), &skip).count_occupied(), 0);
+    }
+
+    #[test]
+    fn one_and_two_threads_agree() {
+        let echoes: Vec<Echo> = (0..300)
+            .map(|k| {
+                mono(
+                    (0.003 * (k % 11) as f64, -0.5),
+                    (k * 7) as f64,
+                    0.8 + 0.002 * k as f64,
+                )
+            })
+            .collect();
+        let run = |n: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+                .install(|| occupancy(&echoes, &spec(), &BuParams::default()))
+        };
+        assert_eq!(run(1).values, run(2).values);
+    }
+}
