@@ -228,3 +228,29 @@ fn every_world_simulates_with_its_default_planner() {
         assert!(!set.echoes.is_empty(), "{world} gave no echoes");
     }
 }
+
+/// With no `-o` and a terminal on stdout, the log goes to a named file and
+/// stderr says so. `script` (util-linux, part of every Debian) gives the
+/// command a pseudo-terminal.
+#[test]
+fn terminal_stdout_gets_a_named_file_instead_of_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let cmd = format!(
+        "'{}' simulate --world room1 --seed 9",
+        env!("CARGO_BIN_EXE_arcmap")
+    );
+    let out = Command::new("script")
+        .args(["-qec", &cmd, "/dev/null"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .output()
+        .expect("`script` (util-linux) is needed to run a command on a pseudo-terminal");
+    let screen = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{screen}");
+    assert_eq!(entries(dir.path()), vec!["room1-wf-seed9.mcap"]);
+    assert!(screen.contains("room1-wf-seed9.mcap"), "{screen}");
+    assert!(!screen.contains("MCAP"), "binary reached the terminal");
+    let set =
+        arcmap_core::echolog::read_echo_set_file(dir.path().join("room1-wf-seed9.mcap")).unwrap();
+    assert_eq!(set.scenario.seed, 9);
+}
