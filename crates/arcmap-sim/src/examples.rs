@@ -47,12 +47,18 @@
 //!
 //! # Example 2: an angular scanner
 //!
-//! World: the same 8 x 6 m frame. The object is a seven-sided polygon about
-//! 1.15 m across centred on [`EXAMPLE2_CENTRE`] = (4, 3) m, with vertices
-//! [`EXAMPLE2_OBJECT`] (relative to the centre): flat faces from 0.36 m to
-//! 0.91 m long, convex corners from about 70 to 150 degrees and one
-//! reflex (concave) corner, a notch in the top face. It is star-shaped
-//! about the centre, so each radial line meets its boundary once.
+//! World: the same 8 x 6 m frame. The object is a ten-sided polygon
+//! 1.15 m wide and 1 m high centred on [`EXAMPLE2_CENTRE`] = (4, 3) m, with
+//! vertices [`EXAMPLE2_OBJECT`] (relative to the centre): flat faces from
+//! 0.32 m to 0.41 m long whose normals point every 30-50 degrees round the
+//! circle, convex corners from 90 to 152 degrees and one reflex (concave)
+//! corner of 276 degrees, a V notch in the top. With exact specular faces
+//! a pair returns an echo only from a face whose perpendicular slab it
+//! stands in, so about 13 of the 60 pairs register echoes (about 53 arcs
+//! of the 240 possible); the thesis's pixel world, whose perpendicularity
+//! test sees facets in every staircase, registered more (its Figure 3.4(b)
+//! is "highly populated"). It is star-shaped about the centre, so each radial line
+//! meets its boundary once.
 //!
 //! Pairs ([`angular_scanner`]): 60 pair positions evenly spaced (every 6
 //! degrees, starting at angle 0, counter-clockwise) on the circle of radius
@@ -60,7 +66,7 @@
 //! inward at the centre. The thesis says the pairs are "at a constant
 //! distance of 250 cm from the object"; as the object is not round, the
 //! circle about its centre is the reading taken. The circle lies well
-//! outside the object (its farthest vertex is 0.65 m from the centre).
+//! outside the object (its farthest vertex is 0.61 m from the centre).
 //!
 //! Scoring: [`Scoring::Radial`] about the centre, 360 lines (one per
 //! degree) from 0.05 m to 1.25 m (half-way to the scanner, beyond the
@@ -100,16 +106,19 @@ pub const EXAMPLE1_PROFILE: [(f64, f64); 8] = [
 ];
 
 /// The vertices of example 2's object, `(x, y)` in metres relative to
-/// [`EXAMPLE2_CENTRE`], counter-clockwise; the fifth, (0, 0.2), is the
+/// [`EXAMPLE2_CENTRE`], counter-clockwise; the fourth, (0, 0.25), is the
 /// reflex corner of the notch in the top.
-pub const EXAMPLE2_OBJECT: [(f64, f64); 7] = [
-    (-0.50, -0.35),
-    (0.40, -0.45),
-    (0.55, 0.05),
+pub const EXAMPLE2_OBJECT: [(f64, f64); 10] = [
+    (0.55, -0.05),
+    (0.45, 0.30),
     (0.20, 0.50),
-    (0.00, 0.20),
-    (-0.40, 0.45),
-    (-0.60, 0.05),
+    (0.00, 0.25),
+    (-0.25, 0.50),
+    (-0.50, 0.30),
+    (-0.60, -0.05),
+    (-0.40, -0.40),
+    (0.00, -0.50),
+    (0.40, -0.40),
 ];
 
 /// One of example 1's rows: height (m) and first and last line of sight
