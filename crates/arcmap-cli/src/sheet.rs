@@ -1,0 +1,191 @@
+//! One picture sheet per scenario for `arcmap reproduce`: the world with the
+//! measurement positions, the arc map and the five processed maps, labelled,
+//! on one PNG.
+//!
+//! Layout: two rows of four panels, each cropped to the world's bounds plus
+//! [`MARGIN`] (the processors' grids are padded by 2.5 m, which would make
+//! the sheets mostly white):
+//!
+//! ```text
+//! | world + positions | arc map | BU | MP |
+//! | VT                | ATM     | DM | measures (text) |
+//! ```
+//!
+//! The world panel draws the true walls in light blue with the pair
+//! positions as red crosses; the arc map is `picture::votes_view` (darker =
+//! more votes); each processed map is `picture::overlay_picture` over the
+//! true walls, so misplaced cells stand out. Labels use the 8x8 bitmap font
+//! of the `font8x8` crate drawn at twice its size.
+
+use crate::picture;
+use arcmap_core::{GridSpec, Map, Point2, VoteGrid, World};
+use image::{imageops, Rgb, RgbImage};
+
+/// Margin kept around the world's bounds in each panel, metres.
+pub const MARGIN: f64 = 0.15;
+/// Scale of the 8x8 font.
+const FONT_SCALE: u32 = 2;
+/// Height of a label strip above a panel, pixels.
+const LABEL_H: u32 = 8 * FONT_SCALE + 8;
+/// Gap between panels, pixels.
+const GAP: u32 = 6;
+
+/// What goes on one sheet.
+pub struct SheetInput<'a> {
+    /// Title, e.g. `room1-wf (seed 0)`.
+    pub title: String,
+    /// The world (true walls and bounds).
+    pub world: &'a World,
+    /// Pair positions.
+    pub positions: &'a [Point2],
+    /// The arc map.
+    pub votes: &'a VoteGrid,
+    /// The processed maps with their labels, in panel order (BU, MP, VT,
+    /// ATM, DM).
+    pub maps: Vec<(String, &'a Map)>,
+    /// Lines of text for the last panel.
+    pub notes: Vec<String>,
+}
+
+/// The cell rectangle (picture coordinates x, y, w, h) of `bounds` plus the
+/// margin on `spec`, clamped to the grid.
+fn crop_rect(spec: &GridSpec, world: &World) -> (u32, u32, u32, u32) {
+    let b = world.bounds;
+    let lo = Point2::new(b.min.x - MARGIN, b.min.y - MARGIN);
+    let hi = Point2::new(b.max.x + MARGIN, b.max.y + MARGIN);
+    let (c0, r0) = spec.clamped_cell(&lo);
+    let (c1, r1) = spec.clamped_cell(&hi);
+    let top = spec.height - 1 - r1;
+    let bottom = spec.height - 1 - r0;
+    (
+        c0 as u32,
+        top as u32,
+        (c1 - c0 + 1) as u32,
+        (bottom - top + 1) as u32,
+    )
+}
+
+/// Draws `text` at (x, y) in black with the 8x8 font; characters outside
+/// ASCII are drawn as `?`.
+pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8; 3]) {
+    let mut cx = x;
+    for ch in text.chars() {
+        let code = if ch.is_ascii() {
+            ch as usize
+        } else {
+            b'?' as usize
+        };
+        let glyph = font8x8::legacy::BASIC_LEGACY[code];
+        for (gy, bits) in glyph.iter().enumerate() {
+            for gx in 0..8u32 {
+                if bits >> gx & 1 == 1 {
+                    for sy in 0..FONT_SCALE {
+                        for sx in 0..FONT_SCALE {
+                            let px = cx + gx * FONT_SCALE + sx;
+                            let py = y + gy as u32 * FONT_SCALE + sy;
+                            if px < img.width() && py < img.height() {
+                                img.put_pixel(px, py, Rgb(colour));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        cx += 8 * FONT_SCALE;
+    }
+}
+
+/// Renders the sheet (see the module docs).
+pub fn render(input: &SheetInput<'_>) -> RgbImage {
+    let spec = input.votes.spec;
+    let (x0, y0, w, h) = crop_rect(&spec, input.world);
+    let truth = input.world.truth_raster(&spec);
+    let crop = |img: &RgbImage| imageops::crop_imm(img, x0, y0, w, h).to_image();
+    let mut panels: Vec<(String, RgbImage)> = Vec::with_capacity(8);
+    panels.push((
+        "world + positions".into(),
+        crop(&picture::overlay_picture(
+            &Map::empty(spec),
+            Some(&truth),
+            input.positions,
+        )),
+    ));
+    let arcs = picture::votes_view(input.votes);
+    let arcs = imageops::crop_imm(&arcs, x0, y0, w, h).to_image();
+    panels.push((
+        "arc map".into(),
+        RgbImage::from_fn(w, h, |x, y| {
+            let v = arcs.get_pixel(x, y)[0];
+            Rgb([v, v, v])
+        }),
+    ));
+    for (label, map) in &input.maps {
+        panels.push((
+            label.clone(),
+            crop(&picture::overlay_picture(map, Some(&truth), &[])),
+        ));
+    }
+    let cols = 4u32;
+    let rows = (panels.len() as u32 + 1).div_ceil(cols);
+    let title_h = LABEL_H + 4;
+    let cell_w = w.max(8 * FONT_SCALE * 24) + GAP;
+    let cell_h = h + LABEL_H + GAP;
+    let mut sheet = RgbImage::from_pixel(
+        cols * cell_w + GAP,
+        title_h + rows * cell_h + GAP,
+        Rgb([255, 255, 255]),
+    );
+    draw_text(&mut sheet, GAP, 4, &input.title, [0, 0, 0]);
+    let place = |k: u32| (GAP + (k % cols) * cell_w, title_h + (k / cols) * cell_h);
+    for (k, (label, img)) in panels.iter().enumerate() {
+        let (px, py) = place(k as u32);
+        draw_text(&mut sheet, px, py + 4, label, [0, 0, 0]);
+        // A thin grey frame shows the panel's extent on white.
+        let (fx, fy) = (px, py + LABEL_H);
+        imageops::overlay(&mut sheet, img, fx as i64, fy as i64);
+        for x in fx..fx + w {
+            for y in [fy.saturating_sub(1), fy + h] {
+                if x < sheet.width() && y < sheet.height() {
+                    sheet.put_pixel(x, y, Rgb([160, 160, 160]));
+                }
+            }
+        }
+        for y in fy..fy + h {
+            for x in [fx.saturating_sub(1), fx + w] {
+                if x < sheet.width() && y < sheet.height() {
+                    sheet.put_pixel(x, y, Rgb([160, 160, 160]));
+                }
+            }
+        }
+    }
+    let (px, py) = place(panels.len() as u32);
+    for (i, line) in input.notes.iter().enumerate() {
+        draw_text(
+            &mut sheet,
+            px,
+            py + 4 + i as u32 * (8 * FONT_SCALE + 4),
+            line,
+            [0, 0, 0],
+        );
+    }
+    sheet
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_drawn_inside_the_image_only() {
+        let mut img = RgbImage::from_pixel(40, 20, Rgb([255, 255, 255]));
+        draw_text(&mut img, 0, 0, "AB CDE", [0, 0, 0]);
+        let dark = img.pixels().filter(|p| p[0] == 0).count();
+        assert!(dark > 20);
+        // 'A' only touches the first 16 columns.
+        let mut one = RgbImage::from_pixel(40, 20, Rgb([255, 255, 255]));
+        draw_text(&mut one, 0, 0, "A", [0, 0, 0]);
+        assert!(one
+            .enumerate_pixels()
+            .all(|(x, _, p)| x < 16 || p[0] == 255));
+    }
+}
