@@ -201,6 +201,7 @@ pub fn write_echo_set<W: Write + std::io::Seek>(set: &EchoSet, w: W) -> Result<(
 pub fn write_echo_set_stream<W: Write>(set: &EchoSet, w: W) -> Result<(), EchoLogError> {
     for (index, e) in set.echoes.iter().enumerate() {
         e.validate()
+            .and_then(|()| check_pair_id(e, &set.scenario))
             .map_err(|reason| EchoLogError::Unwritable(format!("echo {index}: {reason}")))?;
     }
     if u32::try_from(set.echoes.len()).is_err() {
@@ -363,22 +364,27 @@ impl ReadState {
             }
         }
         for (index, e) in self.echoes.iter().enumerate() {
-            if e.pair_id as usize >= scenario.poses.len() && !scenario.poses.is_empty() {
-                return Err(EchoLogError::InvalidEcho {
-                    index,
-                    reason: format!(
-                        "pair_id {} is not a pose of the scenario ({} poses)",
-                        e.pair_id,
-                        scenario.poses.len()
-                    ),
-                });
-            }
+            check_pair_id(e, &scenario)
+                .map_err(|reason| EchoLogError::InvalidEcho { index, reason })?;
         }
         Ok(EchoSet {
             scenario,
             echoes: self.echoes,
         })
     }
+}
+
+/// An echo must name a pose of its scenario (a scenario without poses, e.g.
+/// echoes from a robot that did not record them, accepts any `pair_id`).
+fn check_pair_id(e: &Echo, scenario: &Scenario) -> Result<(), String> {
+    let n = scenario.poses.len();
+    if n > 0 && e.pair_id as usize >= n {
+        return Err(format!(
+            "pair_id {} is not a pose of the scenario ({n} poses)",
+            e.pair_id
+        ));
+    }
+    Ok(())
 }
 
 fn check_format_version(m: &BTreeMap<String, String>) -> Result<(), EchoLogError> {
@@ -778,6 +784,27 @@ mod tests {
         let mut v = Vec::new();
         let e = write_echo_set_stream(&set, &mut v).unwrap_err();
         assert!(e.to_string().contains("echo 2"), "{e}");
+        assert!(v.is_empty(), "nothing written before the check");
+
+        let mut set = sample_set();
+        set.echoes[4].pair_id = 99;
+        let e = write_echo_set_stream(&set, &mut Vec::new()).unwrap_err();
+        assert!(e.to_string().contains("pair_id 99"), "{e}");
+    }
+
+    #[test]
+    fn reading_an_echo_of_an_unknown_pose_is_refused() {
+        let set = sample_set();
+        let mut msgs = messages_of(&set);
+        let mut v: serde_json::Value = serde_json::from_slice(&msgs[1]).unwrap();
+        v["pair_id"] = serde_json::json!(1000);
+        msgs[1] = serde_json::to_vec(&v).unwrap();
+        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let e = read_echo_set(&bytes[..]).unwrap_err();
+        assert!(
+            matches!(e, EchoLogError::InvalidEcho { index: 1, .. }),
+            "{e}"
+        );
     }
 
     #[test]
