@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use arcmap_core::{EchoSet, Firing};
 use serde::Serialize;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `arcmap inspect`.
 #[derive(Debug, clap::Args)]
@@ -128,21 +128,29 @@ pub fn render_text(source: &str, s: &Summary) -> String {
     out
 }
 
-/// Runs `arcmap inspect`.
-pub fn run(args: InspectArgs) -> anyhow::Result<()> {
-    let (set, source) = if args.input.as_os_str() == "-" {
+/// Reads the echo log named on the command line: a file, or standard input
+/// for `-` (refused when it is a terminal, where reading would just hang).
+/// Returns the set and a name for the source ("standard input" or the path).
+/// Shared by every command that takes a log (`inspect`, `process`).
+pub fn read_log(input: &Path) -> anyhow::Result<(EchoSet, String)> {
+    if input.as_os_str() == "-" {
         let stdin = std::io::stdin();
         if stdin.is_terminal() {
             bail!("standard input is a terminal: pipe an echo log in, e.g. `arcmap simulate --world room1 | arcmap inspect -`");
         }
         let set = arcmap_core::echolog::read_echo_set(std::io::BufReader::new(stdin.lock()))
             .context("cannot read the echo log on standard input")?;
-        (set, "standard input".to_string())
+        Ok((set, "standard input".to_string()))
     } else {
-        let set = arcmap_core::echolog::read_echo_set_file(&args.input)
-            .with_context(|| format!("cannot read '{}'", args.input.display()))?;
-        (set, args.input.display().to_string())
-    };
+        let set = arcmap_core::echolog::read_echo_set_file(input)
+            .with_context(|| format!("cannot read '{}'", input.display()))?;
+        Ok((set, input.display().to_string()))
+    }
+}
+
+/// Runs `arcmap inspect`.
+pub fn run(args: InspectArgs) -> anyhow::Result<()> {
+    let (set, source) = read_log(&args.input)?;
     let summary = summarise(&set);
     let text = if args.json {
         let mut j = serde_json::to_string_pretty(&summary).context("cannot format the summary")?;
