@@ -254,3 +254,21 @@ fn terminal_stdout_gets_a_named_file_instead_of_binary() {
         arcmap_core::echolog::read_echo_set_file(dir.path().join("room1-wf-seed9.mcap")).unwrap();
     assert_eq!(set.scenario.seed, 9);
 }
+
+/// A folder nobody can create files in (root included): /proc.
+#[cfg(target_os = "linux")]
+#[test]
+fn unwritable_output_location_is_one_line_and_no_file() {
+    let out = arcmap()
+        .args([
+            "simulate",
+            "--world",
+            "room1",
+            "-o",
+            "/proc/arcmap-test.mcap",
+        ])
+        .output()
+        .unwrap();
+    assert_one_error_line(&out, "cannot write '/proc/arcmap-test.mcap'");
+    assert!(!Path::new("/proc/arcmap-test.mcap").exists());
+}
