@@ -31,6 +31,31 @@
 //!   holds, and `stdin` works. CRCs of chunks, data and summary are checked.
 //! - Messages on other topics are skipped, so a log may carry more than
 //!   arcmap's channel; a log without the channel or the scenario is refused.
+//!
+//! ```
+//! use arcmap_core::echolog::{read_echo_set, write_echo_set_stream};
+//! use arcmap_core::{Echo, EchoSet, Firing, PlannerKind, Point2, Scenario, SensorParams, World};
+//! # use arcmap_core::{geometry::Aabb, world::Scoring};
+//! let a = Point2::new(1.0, 1.0);
+//! let set = EchoSet {
+//!     scenario: Scenario {
+//!         world: World { name: "empty".into(), bounds: Aabb::new((0.0, 0.0), (2.0, 2.0)),
+//!                        segments: vec![], solids: vec![], scoring: Scoring::None },
+//!         planner: PlannerKind::Given,
+//!         sensor: SensorParams::default(),
+//!         seed: 0,
+//!         arcmap_version: arcmap_core::VERSION.into(),
+//!         poses: vec![],
+//!     },
+//!     echoes: vec![Echo { time: 0.0, pair_id: 0, firing: Firing::Aa, transmitter: a,
+//!                         receiver: a, pair_position: a, bearing: 0.0,
+//!                         half_beamwidth: 0.218, path_length: 1.5 }],
+//! };
+//! let mut log = Vec::new();                 // or a File, or stdout
+//! write_echo_set_stream(&set, &mut log)?;
+//! assert_eq!(read_echo_set(&log[..])?, set); // or a File, or stdin
+//! # Ok::<(), arcmap_core::echolog::EchoLogError>(())
+//! ```
 
 use crate::echo::{Echo, EchoSet, Firing};
 use crate::geometry::Point2;
