@@ -1,1 +1,602 @@
-//! (in progress)
+//! DM: directional maximum, the thesis's own method (sections 3.5 and 4.1;
+//! B. Barshan, IJRR 26(8), 2007).
+//!
+//! A direction of interest (DOI) is given; the arc map is scanned along it,
+//! and each scan line keeps only its maximum cell ("if there exist more than
+//! one pixel with the maximum value in the array, the algorithm selects the
+//! one encountered first in the DOI"); the rest is blanked.
+//!
+//! # Cartesian mode (the rooms, `wall_foll_map`)
+//! Echoes are split into four groups by the pair's bearing,
+//! `floor(mod(b + 45, 360) / 90)` ([`direction_group`]): 0 looks along +x,
+//! 1 along +y, 2 along -x, 3 along -y. Each group gets its own arc map (a
+//! [`SubMaps`] entry, built outside the timed part as in the thesis, where
+//! `tic` follows the `sonarPut5` calls). `maxdisp_dir(g, 0)` processes the
+//! +-x groups and `maxdisp_dir(g, 90)` the +-y groups; the function itself
+//! is missing from the appendix, so arcmap reads it from the prose:
+//! - the +-x groups ([`Doi::Rows`]) are scanned per grid row, the +-y groups
+//!   ([`Doi::Cols`]) per column. Only 0 or 90 reaches `maxdisp_dir`, so the
+//!   sign of the direction never does: the scan always runs in MATLAB's
+//!   index order on the displayed matrix, and ties go to the FIRST maximum
+//!   that `max` returns: the leftmost cell of a row, the TOPMOST cell of a
+//!   column on the picture (grid row 0 is the bottom, so the highest row
+//!   index).
+//! - a line without votes stays empty (MATLAB's `max` would return index 1
+//!   with value 0; marking that cell would draw a frame around the map).
+//! - the four results are summed and `sign`ed (`base_dm_f`, then
+//!   `sign(base_dm_f)` when displayed and scored): a binary map.
+//!
+//! # Radial mode (example 2, the angular scanner)
+//! The DOI is radial about the scanner's centre; the thesis converts the arc
+//! map to polar coordinates and back (Table 3.1 notes its cost). arcmap
+//! samples the grid along rays instead: all echoes in one map; `N =
+//! ceil(2 pi R)` rays, `R` the distance in cells from the centre to the
+//! farthest grid corner, so adjacent rays are at most one cell apart
+//! anywhere in the grid; along a ray, samples one cell apart from the centre
+//! outwards, each taking the cell that contains it (nearest cell). A ray
+//! keeps its maximum sample (the first from the centre on ties) and marks
+//! that cell; rays without votes mark nothing. Sub-maps given for the
+//! Cartesian groups are summed (saturating) to the full arc map first.
+//!
+//! # Post-processing
+//! Chapter 3: "applying the bridging and dilation operations twice": each
+//! of `post_passes` is one `bwmorph(...,'bridge')` then one
+//! `bwmorph(...,'dilate')` on the picture ([`crate::morphology`]). The rooms
+//! (chapter 4) use none: `base_dm_f` is scored as is.
+//!
+//! Scan lines run in parallel with rayon (rows as row chunks, columns as
+//! bands of columns scanned top to bottom); each line's result depends only
+//! on its own cells, so the map does not depend on the thread count.
+
+use crate::arc::ArcOptions;
+use crate::echo::Echo;
+use crate::geometry::Point2;
+use crate::grid::{GridError, GridSpec, VoteGrid};
+use crate::map::Map;
+use crate::morphology::BitImage;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The direction group of a pair bearing (radians, counter-clockwise from
+/// +x): `floor(mod(degrees(b) + 45, 360) / 90)`, i.e. 0 = +x, 1 = +y,
+/// 2 = -x, 3 = -y, each group spanning [-45, 45) degrees about its axis.
+/// MATLAB's unreachable `case 4` folds into 3; a non-finite bearing gives 0.
+pub fn direction_group(bearing: f64) -> usize {
+    let deg = bearing.to_degrees();
+    let g = ((deg + 45.0).rem_euclid(360.0) / 90.0).floor();
+    if g.is_finite() && g >= 0.0 {
+        (g as usize).min(3)
+    } else {
+        0
+    }
+}
+
+/// How a sub-map is scanned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Doi {
+    /// Each grid row is a scan line (pairs looking along +-x).
+    Rows,
+    /// Each grid column is a scan line (pairs looking along +-y).
+    Cols,
+}
+
+impl Doi {
+    /// The scan direction of a [`direction_group`]: rows for 0 and 2,
+    /// columns for 1 and 3.
+    pub fn of_group(group: usize) -> Doi {
+        if group % 2 == 0 {
+            Doi::Rows
+        } else {
+            Doi::Cols
+        }
+    }
+}
+
+/// The arc maps DM works on: one vote grid per direction group, each with
+/// its scan direction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubMaps {
+    /// The common layout.
+    pub spec: GridSpec,
+    /// The sub-maps, in group order for [`SubMaps::from_echoes`].
+    pub grids: Vec<(Doi, VoteGrid)>,
+}
+
+impl SubMaps {
+    /// The four Cartesian sub-maps of an echo set (groups 0..4 of
+    /// [`direction_group`] of each echo's pair bearing), each built like
+    /// [`VoteGrid::from_echoes`]. This is the untimed arc-map building step.
+    pub fn from_echoes(
+        spec: GridSpec,
+        echoes: &[Echo],
+        opts: &ArcOptions,
+    ) -> Result<SubMaps, GridError> {
+        let mut groups: [Vec<Echo>; 4] = Default::default();
+        for e in echoes {
+            groups[direction_group(e.bearing)].push(*e);
+        }
+        let mut grids = Vec::with_capacity(4);
+        for (g, group) in groups.iter().enumerate() {
+            grids.push((Doi::of_group(g), VoteGrid::from_echoes(spec, group, opts)?));
+        }
+        Ok(SubMaps { spec, grids })
+    }
+
+    /// One given arc map scanned along `doi` (e.g. a vote-grid PNG with
+    /// `--doi rows|cols`).
+    pub fn single(votes: VoteGrid, doi: Doi) -> SubMaps {
+        SubMaps {
+            spec: votes.spec,
+            grids: vec![(doi, votes)],
+        }
+    }
+}
+
+/// Where the scan lines run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DmMode {
+    /// Rows and columns of each sub-map, by its [`Doi`] (the rooms, example 1).
+    Cartesian,
+    /// Rays from `centre` (world frame, metres) over the whole arc map
+    /// (example 2's angular scanner).
+    Radial {
+        /// The scanner's centre.
+        centre: Point2,
+    },
+}
+
+/// DM parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DmParams {
+    /// Scan lines.
+    pub mode: DmMode,
+    /// Number of (bridge, then dilate) passes after superposition: 0 in the
+    /// rooms (chapter 4), 2 in chapter 3's examples.
+    pub post_passes: u32,
+}
+
+impl Default for DmParams {
+    /// The rooms of chapter 4: Cartesian, no post-processing.
+    fn default() -> Self {
+        DmParams {
+            mode: DmMode::Cartesian,
+            post_passes: 0,
+        }
+    }
+}
+
+/// Directional maximum: per scan line the first maximum cell of each
+/// sub-map, superposed into a binary map, then the post passes.
+///
+/// ```
+/// use arcmap_core::{dm, GridSpec, Point2, VoteGrid};
+/// let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 2).unwrap();
+/// let votes = VoteGrid::from_votes(spec, vec![1, 3, 3, 0, 0, 0, 0, 0]).unwrap();
+/// let sub = dm::SubMaps::single(votes, dm::Doi::Rows);
+/// let map = dm::directional_maximum(&sub, &dm::DmParams::default());
+/// // Row 0: the first of the two 3s; row 1 has no votes and stays empty.
+/// assert_eq!(map.values, vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+/// ```
+pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Map {
+    let spec = sub.spec;
+    let mut map = Map::empty(spec);
+    match params.mode {
+        DmMode::Cartesian => {
+            for (doi, grid) in &sub.grids {
+                if grid.spec.width != spec.width || grid.spec.height != spec.height {
+                    continue; // not on the common layout: nothing to superpose
+                }
+                match doi {
+                    Doi::Rows => mark(&mut map.values, &row_maxima(grid)),
+                    Doi::Cols => mark(&mut map.values, &col_maxima(grid)),
+                }
+            }
+        }
+        DmMode::Radial { centre } => {
+            let kept = match sub.grids.as_slice() {
+                [(_, only)] => radial_maxima(only, &centre),
+                grids => {
+                    let mut total = match VoteGrid::new(spec) {
+                        Ok(g) => g,
+                        Err(_) => return map,
+                    };
+                    for (_, g) in grids {
+                        if g.votes.len() == total.votes.len() {
+                            for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
+                                *t = t.saturating_add(v);
+                            }
+                        }
+                    }
+                    radial_maxima(&total, &centre)
+                }
+            };
+            mark(&mut map.values, &kept);
+        }
+    }
+    if params.post_passes > 0 {
+        let mut img = BitImage::from_map(&map);
+        for _ in 0..params.post_passes {
+            img = img.bridge().dilate();
+        }
+        map = img.to_map(spec);
+    }
+    map
+}
+
+/// Sets the listed cells (`NONE` entries skipped) to 1.
+fn mark(values: &mut [f32], cells: &[u32]) {
+    for &c in cells {
+        if c != NONE {
+            values[c as usize] = 1.0;
+        }
+    }
+}
+
+/// "No cell": the scan line had no votes.
+const NONE: u32 = u32::MAX;
+
+/// Per grid row, the index of its first (leftmost) maximum, or [`NONE`]
+/// for a row without votes.
+pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
+    let w = grid.spec.width;
+    grid.votes
+        .par_chunks(w)
+        .with_min_len(16)
+        .enumerate()
+        .map(|(r, row)| {
+            // A vectorised max, then the first position holding it.
+            let max = row.iter().copied().max().unwrap_or(0);
+            if max == 0 {
+                return NONE;
+            }
+            let c = row.iter().position(|&v| v == max).unwrap_or(0);
+            (r * w + c) as u32
+        })
+        .collect()
+}
+
+/// Per grid column, the index of its first maximum from the TOP of the
+/// picture (highest row index first), or [`NONE`] for a column without
+/// votes.
+pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
+    let (w, h) = (grid.spec.width, grid.spec.height);
+    // Bands of columns: each task keeps a running maximum and its row for
+    // its columns and walks the rows from the top down, so every access is
+    // along a row and strict `>` keeps the first (topmost) maximum.
+    const BAND: usize = 256;
+    let mut out = vec![NONE; w];
+    out.par_chunks_mut(BAND).enumerate().for_each(|(b, dst)| {
+        let c0 = b * BAND;
+        let n = dst.len();
+        let mut best = [0u16; BAND];
+        let mut arg = [0u32; BAND];
+        for r in (0..h).rev() {
+            let row = &grid.votes[r * w + c0..r * w + c0 + n];
+            let rr = r as u32;
+            for ((&v, bst), a) in row.iter().zip(&mut best[..n]).zip(&mut arg[..n]) {
+                let better = v > *bst;
+                *a = if better { rr } else { *a };
+                *bst = if better { v } else { *bst };
+            }
+        }
+        for (i, o) in dst.iter_mut().enumerate() {
+            if best[i] > 0 {
+                *o = (arg[i] as usize * w + c0 + i) as u32;
+            }
+        }
+    });
+    out
+}
+
+/// Per ray from `centre`, the cell of its first maximum, or [`NONE`] for a
+/// ray without votes (see the module docs for the sampling).
+pub fn radial_maxima(grid: &VoteGrid, centre: &Point2) -> Vec<u32> {
+    let spec = grid.spec;
+    let (w, h) = (spec.width as f64, spec.height as f64);
+    let cx = (centre.x - spec.origin.x) / spec.resolution;
+    let cy = (centre.y - spec.origin.y) / spec.resolution;
+    if !(cx.is_finite() && cy.is_finite()) {
+        return Vec::new();
+    }
+    let reach = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
+        .iter()
+        .map(|&(x, y)| (x - cx).hypot(y - cy))
+        .fold(0.0, f64::max);
+    let rays = ((std::f64::consts::TAU * reach).ceil() as usize).max(4);
+    let steps = reach.ceil() as usize;
+    (0..rays)
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|k| {
+            let (s, c) = (std::f64::consts::TAU * k as f64 / rays as f64).sin_cos();
+            let mut best = 0u16;
+            let mut cell = NONE;
+            for i in 0..=steps {
+                let (x, y) = (cx + c * i as f64, cy + s * i as f64);
+                if x < 0.0 || y < 0.0 || x >= w || y >= h {
+                    continue;
+                }
+                let idx = y as usize * spec.width + x as usize;
+                let v = grid.votes[idx];
+                if v > best {
+                    best = v;
+                    cell = idx as u32;
+                }
+            }
+            cell
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(w: usize, h: usize) -> GridSpec {
+        GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap()
+    }
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            self.0 >> 33
+        }
+    }
+
+    fn random_grid(w: usize, h: usize, seed: u64) -> VoteGrid {
+        let mut rng = Lcg(seed);
+        let votes = (0..w * h)
+            .map(|_| {
+                let x = rng.next() % 10;
+                if x < 6 {
+                    0
+                } else {
+                    (x - 5) as u16
+                }
+            })
+            .collect();
+        VoteGrid::from_votes(spec(w, h), votes).unwrap()
+    }
+
+    #[test]
+    fn direction_groups() {
+        let d = |deg: f64| direction_group(deg.to_radians());
+        assert_eq!(d(0.0), 0);
+        assert_eq!(d(44.9), 0);
+        assert_eq!(d(45.0), 1);
+        assert_eq!(d(90.0), 1);
+        assert_eq!(d(135.0), 2);
+        assert_eq!(d(180.0), 2);
+        assert_eq!(d(-180.0), 2);
+        assert_eq!(d(225.0), 3);
+        assert_eq!(d(-90.0), 3);
+        assert_eq!(d(-45.0), 0);
+        assert_eq!(d(-45.1), 3);
+        assert_eq!(d(314.9), 3);
+        assert_eq!(d(360.0 + 91.0), 1);
+        assert_eq!(direction_group(f64::NAN), 0);
+        assert_eq!(Doi::of_group(0), Doi::Rows);
+        assert_eq!(Doi::of_group(3), Doi::Cols);
+    }
+
+    #[test]
+    fn at_most_one_cell_per_line_and_ties_as_documented() {
+        let g = random_grid(37, 23, 5);
+        for doi in [Doi::Rows, Doi::Cols] {
+            let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default());
+            let (w, h) = (37, 23);
+            match doi {
+                Doi::Rows => {
+                    for r in 0..h {
+                        let row = &g.votes[r * w..(r + 1) * w];
+                        let kept: Vec<usize> =
+                            (0..w).filter(|&c| map.values[r * w + c] > 0.0).collect();
+                        let max = *row.iter().max().unwrap();
+                        if max == 0 {
+                            assert!(kept.is_empty());
+                        } else {
+                            let first = row.iter().position(|&v| v == max).unwrap();
+                            assert_eq!(kept, vec![first], "row {r}");
+                        }
+                    }
+                }
+                Doi::Cols => {
+                    for c in 0..w {
+                        let col: Vec<u16> = (0..h).map(|r| g.votes[r * w + c]).collect();
+                        let kept: Vec<usize> =
+                            (0..h).filter(|&r| map.values[r * w + c] > 0.0).collect();
+                        let max = *col.iter().max().unwrap();
+                        if max == 0 {
+                            assert!(kept.is_empty());
+                        } else {
+                            // Topmost on the picture: the highest row index.
+                            let top = (0..h).rev().find(|&r| col[r] == max).unwrap();
+                            assert_eq!(kept, vec![top], "col {c}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn known_small_case_with_empty_lines_and_superposition() {
+        // 4 x 3 grid, rows listed bottom (row 0) first.
+        let rows = VoteGrid::from_votes(
+            spec(4, 3),
+            vec![
+                2, 5, 5, 1, // row 0: tie at cols 1, 2 -> col 1
+                0, 0, 0, 0, // row 1: empty
+                0, 0, 0, 7, // row 2: col 3
+            ],
+        )
+        .unwrap();
+        let cols = VoteGrid::from_votes(
+            spec(4, 3),
+            vec![
+                4, 0, 1, 0, // row 0
+                4, 0, 0, 0, // row 1
+                1, 0, 1, 0, // row 2 (top)
+            ],
+        )
+        .unwrap();
+        // Col 0: tie 4 at rows 0, 1 -> row 1 (topmost); col 1 empty; col 2:
+        // tie 1 at rows 0, 2 -> row 2; col 3 empty.
+        let sub = SubMaps {
+            spec: spec(4, 3),
+            grids: vec![(Doi::Rows, rows), (Doi::Cols, cols)],
+        };
+        let map = directional_maximum(&sub, &DmParams::default());
+        #[rustfmt::skip]
+        let expect = vec![
+            0.0, 1.0, 0.0, 0.0,
+            1.0, 0.0, 0.0, 0.0,
+            0.0, 0.0, 1.0, 1.0,
+        ];
+        assert_eq!(map.values, expect);
+    }
+
+    #[test]
+    fn parallel_equals_one_thread() {
+        let sub = SubMaps {
+            spec: spec(700, 300),
+            grids: (0..4)
+                .map(|g| (Doi::of_group(g), random_grid(700, 300, 10 + g as u64)))
+                .collect(),
+        };
+        let radial = DmParams {
+            mode: DmMode::Radial {
+                centre: Point2::new(3.0, 1.2),
+            },
+            post_passes: 2,
+        };
+        let run = |n: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+                .install(|| {
+                    (
+                        directional_maximum(&sub, &DmParams::default()),
+                        directional_maximum(&sub, &radial),
+                    )
+                })
+        };
+        let one = run(1);
+        assert_eq!(one, run(2));
+        assert_eq!(one, run(4));
+    }
+
+    #[test]
+    fn radial_keeps_one_cell_per_ray_first_from_centre() {
+        // Two rings of equal votes about the centre: every ray meets the
+        // inner ring first, so only inner-ring cells are kept.
+        let s = spec(101, 101);
+        let mut g = VoteGrid::new(s).unwrap();
+        for r in 0..101 {
+            for c in 0..101 {
+                let d = ((c as f64 + 0.5 - 50.5).powi(2) + (r as f64 + 0.5 - 50.5).powi(2)).sqrt();
+                if (20.0..21.5).contains(&d) || (35.0..36.5).contains(&d) {
+                    g.votes[r * 101 + c] = 3;
+                }
+            }
+        }
+        let centre = Point2::new(0.505, 0.505);
+        let kept = radial_maxima(&g, &centre);
+        let map = directional_maximum(
+            &SubMaps::single(g.clone(), Doi::Rows),
+            &DmParams {
+                mode: DmMode::Radial { centre },
+                post_passes: 0,
+            },
+        );
+        assert!(
+            kept.iter().all(|&c| c != NONE),
+            "every ray crosses the rings"
+        );
+        let mut inner = 0;
+        for (i, &v) in map.values.iter().enumerate() {
+            if v > 0.0 {
+                let (c, r) = (i % 101, i / 101);
+                let d = ((c as f64 + 0.5 - 50.5).powi(2) + (r as f64 + 0.5 - 50.5).powi(2)).sqrt();
+                assert!(d < 22.0, "outer-ring cell kept at distance {d}");
+                inner += 1;
+            }
+        }
+        // Rays are dense enough to reach most inner-ring cells.
+        let ring = g.votes.iter().filter(|&&v| v > 0).count();
+        assert!(inner * 3 > ring / 2, "{inner} of {ring}");
+        // An empty grid keeps nothing.
+        let empty = VoteGrid::new(s).unwrap();
+        assert!(radial_maxima(&empty, &centre).iter().all(|&c| c == NONE));
+    }
+
+    #[test]
+    fn post_passes_bridge_then_dilate() {
+        // Two kept cells with a one-cell gap: bridging joins them, dilation
+        // thickens to a 3-row band.
+        let g = VoteGrid::from_votes(
+            spec(7, 5),
+            vec![
+                0, 0, 0, 0, 0, 0, 0, //
+                0, 0, 0, 0, 0, 0, 0, //
+                0, 0, 0, 0, 0, 0, 0, //
+                0, 0, 0, 0, 0, 0, 0, //
+                0, 0, 0, 0, 0, 0, 0,
+            ],
+        )
+        .unwrap();
+        let mut rows = g.clone();
+        rows.votes[2 * 7 + 2] = 1;
+        let mut cols = g;
+        cols.votes[2 * 7 + 4] = 1;
+        let sub = SubMaps {
+            spec: spec(7, 5),
+            grids: vec![(Doi::Rows, rows), (Doi::Cols, cols)],
+        };
+        let map = directional_maximum(
+            &sub,
+            &DmParams {
+                mode: DmMode::Cartesian,
+                post_passes: 1,
+            },
+        );
+        let occupied: Vec<(usize, usize)> = (0..35)
+            .filter(|&i| map.values[i] > 0.0)
+            .map(|i| (i % 7, i / 7))
+            .collect();
+        let expect: Vec<(usize, usize)> =
+            (1..4).flat_map(|r| (1..6).map(move |c| (c, r))).collect();
+        let mut occ = occupied.clone();
+        occ.sort_by_key(|&(c, r)| (r, c));
+        assert_eq!(occ, expect);
+    }
+
+    #[test]
+    fn sub_maps_group_echoes_by_bearing() {
+        use crate::echo::Firing;
+        let mk = |bearing: f64| Echo {
+            time: 0.0,
+            pair_id: 0,
+            firing: Firing::Aa,
+            transmitter: Point2::new(1.0, 1.0),
+            receiver: Point2::new(1.0, 1.0),
+            pair_position: Point2::new(1.0, 1.0),
+            bearing,
+            half_beamwidth: 0.2,
+            path_length: 1.0,
+        };
+        let echoes: Vec<Echo> = [0.0, 1.6, 1.5, 3.1, -1.5].iter().map(|&b| mk(b)).collect();
+        let sub = SubMaps::from_echoes(spec(200, 200), &echoes, &ArcOptions::default()).unwrap();
+        let max: Vec<u16> = sub.grids.iter().map(|(_, g)| g.max_vote()).collect();
+        assert_eq!(max, vec![1, 2, 1, 1]);
+        let dois: Vec<Doi> = sub.grids.iter().map(|(d, _)| *d).collect();
+        assert_eq!(dois, vec![Doi::Rows, Doi::Cols, Doi::Rows, Doi::Cols]);
+    }
+}
