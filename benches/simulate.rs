@@ -1,1 +1,31 @@
-fn main() {}
+//! Simulation benchmarks: room 1 with wall following, end to end (planning
+//! and firing) and firing only, and the planner alone.
+//!
+//! Run briefly with
+//! `cargo bench --bench simulate -- --warm-up-time 1 --measurement-time 3`.
+
+use arcmap_core::{PlannerKind, SensorParams};
+use arcmap_sim::{plan, simulate, sonar, world_by_name};
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+
+fn bench_simulate(c: &mut Criterion) {
+    let world = world_by_name("room1").expect("room1 is built in");
+    let sensor = SensorParams::default();
+    let planner = PlannerKind::WallFollowing;
+    let poses = plan(&world, &planner, &sensor).expect("wall following runs in room1");
+
+    let mut group = c.benchmark_group("simulate");
+    group.bench_function("room1_wf", |b| {
+        b.iter(|| simulate(black_box(&world), &planner, &sensor, black_box(42)))
+    });
+    group.bench_function("room1_wf_fire_all", |b| {
+        b.iter(|| sonar::fire_all(black_box(&world), &sensor, black_box(&poses), 42))
+    });
+    group.bench_function("room1_wf_plan", |b| {
+        b.iter(|| plan(black_box(&world), &planner, &sensor))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_simulate);
+criterion_main!(benches);

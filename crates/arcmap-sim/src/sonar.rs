@@ -178,7 +178,7 @@ pub fn occluded(segments: &[Segment], p: &Point2, q: &Point2, skip: [usize; 2]) 
         let w = s.a - p;
         let t = cross(&w, &e) / denom;
         let u = cross(&w, &d) / denom;
-        t > LEG_EPS && t < 1.0 - LEG_EPS && u >= -ON_EPS && u <= 1.0 + ON_EPS
+        t > LEG_EPS && t < 1.0 - LEG_EPS && (-ON_EPS..=1.0 + ON_EPS).contains(&u)
     })
 }
 

@@ -103,6 +103,17 @@ impl Default for WallFollowParams {
     }
 }
 
+/// Which rule of Appendix B produced a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepKind {
+    /// The first step, to the stand-off from the nearest wall.
+    First,
+    /// Rule (b): a step ahead with the sideways correction.
+    Ahead,
+    /// Rule (a): one of the three moves after the wall was lost.
+    LostWall,
+}
+
 /// One step of the wall follower: where the robot stands and its heading
 /// (radians, counter-clockwise from +x, unwrapped; the followed wall is at
 /// `heading + pi/2`).
@@ -112,6 +123,8 @@ pub struct Step {
     pub position: Point2,
     /// Heading, radians (accumulated turns, not wrapped).
     pub heading: f64,
+    /// The rule that made the step.
+    pub kind: StepKind,
 }
 
 fn dir(angle: f64) -> Vector2 {
@@ -180,6 +193,7 @@ pub fn steps(
     let mut out = vec![Step {
         position: pos,
         heading,
+        kind: StepKind::First,
     }];
 
     // 3. Follow the wall. `out.len() + 1` is the code's `step_no`.
@@ -193,6 +207,7 @@ pub fn steps(
                 out.push(Step {
                     position: pos,
                     heading,
+                    kind: StepKind::LostWall,
                 });
             }
         } else if ahead > params.ahead_limit {
@@ -201,6 +216,7 @@ pub fn steps(
             out.push(Step {
                 position: pos,
                 heading,
+                kind: StepKind::Ahead,
             });
         } else {
             heading -= FRAC_PI_2;
