@@ -1,1 +1,709 @@
-//! (in progress)
+//! One entry point for the five processors of the thesis (VT, MP, DM, ATM,
+//! BU), split into the two stages the thesis kept apart when it timed them.
+//!
+//! 1. [`prepare`] (untimed): checks the echoes, turns them into arcs and
+//!    draws the arc map (the [`VoteGrid`]) and, for DM, its sub-maps. The
+//!    thesis's scripts (`wall_foll_map`, `wall_foll_b_map`, Appendix C) build
+//!    the arc map with `sonarPut5` (and the ATM arc list with `sonarATM2`)
+//!    *before* `tic`, so building it is not part of any method's CPU time.
+//! 2. [`run`] (timed): one processor on the prepared data. Only the
+//!    processing call sits inside the [`Instant`] pair, as only the code
+//!    between `tic` and `toc` did in the thesis. The ATM map is dilated with
+//!    a 3x3 square *after* timing and before scoring, as `wall_foll_map`
+//!    does (`base_atm=double(bwmorph(base_atm,'dilate'))` after `toc`).
+//!
+//! [`Params::for_scenario`] gives the settings the thesis used for each kind
+//! of scenario; see its documentation for the section behind every value.
+//!
+//! # Example
+//!
+//! ```
+//! use arcmap_core::process::{self, Method, Params};
+//! use arcmap_core::world::{Scoring, World};
+//! use arcmap_core::{Aabb, Echo, EchoSet, Firing, GridSpec, PairPose, Point2};
+//! use arcmap_core::{PlannerKind, Scenario, SensorParams};
+//!
+//! // A 1 m wall along y = 1, seen by a pair at (0.5, 0.5) looking up (+y)
+//! // from six positions along x: each gives one monostatic echo of path 1 m.
+//! let world = World {
+//!     name: "wall".into(),
+//!     bounds: Aabb::new((0.0, 0.0), (1.0, 1.0)),
+//!     segments: vec![arcmap_core::Segment::new((0.0, 1.0), (1.0, 1.0))],
+//!     solids: vec![],
+//!     scoring: Scoring::None,
+//! };
+//! let sensor = SensorParams::default();
+//! let mut poses = Vec::new();
+//! let mut echoes = Vec::new();
+//! for i in 0..6u32 {
+//!     let p = Point2::new(0.4 + 0.04 * i as f64, 0.5);
+//!     let bearing = std::f64::consts::FRAC_PI_2;
+//!     poses.push(PairPose { id: i, position: p, bearing, time: i as f64 });
+//!     echoes.push(Echo {
+//!         time: i as f64,
+//!         pair_id: i,
+//!         firing: Firing::Aa,
+//!         transmitter: p,
+//!         receiver: p,
+//!         pair_position: p,
+//!         bearing,
+//!         half_beamwidth: sensor.half_beamwidth,
+//!         path_length: 1.0, // there and back: the wall is 0.5 m away
+//!     });
+//! }
+//! let set = EchoSet {
+//!     scenario: Scenario {
+//!         world,
+//!         planner: PlannerKind::Given,
+//!         sensor,
+//!         seed: 0,
+//!         arcmap_version: arcmap_core::VERSION.into(),
+//!         poses,
+//!     },
+//!     echoes,
+//! };
+//! let params = Params::for_scenario(&set.scenario);
+//! let spec = GridSpec::around(&set.scenario.world.bounds, 0.2, 0.01)?;
+//! let prepared = process::prepare(&set, spec, &params)?;
+//! let outcome = process::run(Method::Vt, &prepared, &params)?;
+//! // Every cell left has at least 4 votes: only where the arcs overlap.
+//! println!("VT kept {} cells", outcome.map.count_occupied());
+//! assert!(outcome.map.count_occupied() > 0);
+//! assert_eq!(outcome.map.spec, spec);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::arc::{Arc, ArcOptions};
+use crate::atm::{self, AtmParams};
+use crate::bu::{self, BuParams};
+use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
+use crate::echo::{Echo, EchoSet, Firing};
+use crate::geometry::Point2;
+use crate::grid::{GridError, GridSpec, VoteGrid};
+use crate::map::Map;
+use crate::mp::{self, MpOp, MpParams};
+use crate::scenario::{PlannerKind, Scenario};
+use crate::vt;
+use std::time::{Duration, Instant};
+
+/// One of the thesis's five arc-map processors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Method {
+    /// Voting and thresholding (section 3.3).
+    Vt,
+    /// Morphological processing (section 3.2).
+    Mp,
+    /// Directional maximum (section 3.5).
+    Dm,
+    /// Arc-transversal median (section 3.4).
+    Atm,
+    /// Bayesian update of an occupancy grid (section 3.1).
+    Bu,
+}
+
+impl Method {
+    /// All five, in the order of `--method all` and of reports.
+    pub const ALL: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
+
+    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Vt => "vt",
+            Method::Mp => "mp",
+            Method::Dm => "dm",
+            Method::Atm => "atm",
+            Method::Bu => "bu",
+        }
+    }
+
+    /// Whether the method needs the echoes themselves, not only the vote
+    /// grid (ATM needs the arcs, BU the ranges and bearings).
+    pub fn needs_echoes(self) -> bool {
+        matches!(self, Method::Atm | Method::Bu)
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu)")]
+pub struct UnknownMethod(pub String);
+
+impl std::str::FromStr for Method {
+    type Err = UnknownMethod;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| UnknownMethod(s.to_string()))
+    }
+}
+
+/// How DM's sub-maps are laid out and along which direction each is
+/// scanned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DmLayout {
+    /// The indoor layout of `wall_foll_map`: echoes split into four
+    /// sub-maps by `floor(mod(b+45,360)/90)` of the pair's bearing, those
+    /// looking along +-x scanned per row, those along +-y per column.
+    Groups,
+    /// All echoes in one map, scanned along one direction (example 1: the
+    /// vertical, i.e. [`Doi::Cols`]; a vote-grid picture: either).
+    Single(Doi),
+    /// All echoes in one map, scanned along rays from `centre` (example 2's
+    /// angular scanner).
+    Radial {
+        /// Centre of the rays, metres.
+        centre: Point2,
+    },
+}
+
+impl DmLayout {
+    /// A short name: `groups`, `rows`, `cols` or `radial`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DmLayout::Groups => "groups",
+            DmLayout::Single(Doi::Rows) => "rows",
+            DmLayout::Single(Doi::Cols) => "cols",
+            DmLayout::Radial { .. } => "radial",
+        }
+    }
+}
+
+/// DM's settings: the layout of its sub-maps and its post-processing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DmSettings {
+    /// Sub-maps and scan direction.
+    pub layout: DmLayout,
+    /// Passes of bwmorph `bridge` then `dilate` after the maximum (0
+    /// indoors, 2 in the chapter 3 examples).
+    pub post_passes: u32,
+}
+
+impl DmSettings {
+    /// The processor's own parameters for this layout.
+    pub fn params(&self) -> DmParams {
+        DmParams {
+            mode: match self.layout {
+                DmLayout::Radial { centre } => DmMode::Radial { centre },
+                _ => DmMode::Cartesian,
+            },
+            post_passes: self.post_passes,
+        }
+    }
+}
+
+/// Every processor's parameters, and how echoes become arcs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    /// How echoes are turned into arcs (span of the elliptical arcs).
+    pub arcs: ArcOptions,
+    /// VT: a cell is kept when it has at least this many votes.
+    pub vt_threshold: u16,
+    /// MP: thinning or opening, and how many times.
+    pub mp: MpParams,
+    /// DM: sub-map layout and post-processing.
+    pub dm: DmSettings,
+    /// ATM: variant, transversality threshold, isolated arcs.
+    pub atm: AtmParams,
+    /// BU: the sensor model of section 3.1.
+    pub bu: BuParams,
+}
+
+/// Which of the thesis's set-ups a scenario is, for its default settings.
+fn is_example1(scenario: &Scenario) -> bool {
+    scenario.world.name == "example1" || matches!(scenario.planner, PlannerKind::SweepingRows)
+}
+
+impl Params {
+    /// The settings the thesis used for this kind of scenario.
+    ///
+    /// Indoors (rooms 1-3, wall following or Voronoi tracing, and any other
+    /// world; section 4.1 and `wall_foll_map`):
+    /// - VT threshold 4 ("four is found to be the optimal threshold level
+    ///   for indoor simulation scenarios", section 4.1; `thres=4`);
+    /// - MP: thinning four times (`bwmorph(base2,'thin',4)`);
+    /// - DM: the four Cartesian groups, with no post-processing (the room
+    ///   scripts superpose the four `maxdisp_dir` results and stop).
+    ///
+    /// Example 1 of chapter 3 (the sweeping rows before a piecewise-linear
+    /// profile; world `example1` or planner `rows`):
+    /// - MP: opening once (section 3.2: "opening operation ... is applied
+    ///   to the arc map at hand for the two simulation examples");
+    /// - VT threshold 4: section 3.3 gives a threshold (5) only for example
+    ///   2, whose arc map is far denser (Figure 3.4(b)); for the sparser
+    ///   example 1 map we take the indoor value 4, which the thesis found
+    ///   optimal for wall-like profiles. This is our choice.
+    /// - DM: all echoes in one map scanned along the vertical (section
+    ///   3.5: "column-wise for the indoor profile case"), then bridging and
+    ///   dilation twice.
+    ///
+    /// Example 2 (the angular scanner, planner
+    /// [`PlannerKind::AngularScanner`]):
+    /// - VT threshold 5 (section 3.3, Figure 3.7);
+    /// - MP: opening once (section 3.2);
+    /// - DM: all echoes in one map scanned radially about the scanner's
+    ///   centre (section 3.5), then bridging and dilation twice.
+    ///
+    /// In every case arcs follow `sonarPut5` ([`ArcOptions::default`]), and
+    /// ATM and BU take their modules' defaults, which document their own
+    /// choices.
+    pub fn for_scenario(scenario: &Scenario) -> Params {
+        let indoor = Params {
+            arcs: ArcOptions::default(),
+            vt_threshold: vt::INDOOR_THRESHOLD,
+            mp: MpParams {
+                op: MpOp::Thin,
+                iterations: 4,
+            },
+            dm: DmSettings {
+                layout: DmLayout::Groups,
+                post_passes: 0,
+            },
+            atm: AtmParams::default(),
+            bu: BuParams::default(),
+        };
+        let opening = MpParams {
+            op: MpOp::Open,
+            iterations: 1,
+        };
+        if let PlannerKind::AngularScanner { centre } = scenario.planner {
+            Params {
+                vt_threshold: vt::EXAMPLE2_THRESHOLD,
+                mp: opening,
+                dm: DmSettings {
+                    layout: DmLayout::Radial { centre },
+                    post_passes: 2,
+                },
+                ..indoor
+            }
+        } else if is_example1(scenario) {
+            Params {
+                vt_threshold: vt::INDOOR_THRESHOLD,
+                mp: opening,
+                dm: DmSettings {
+                    layout: DmLayout::Single(Doi::Cols),
+                    post_passes: 2,
+                },
+                ..indoor
+            }
+        } else {
+            indoor
+        }
+    }
+
+    /// The indoor settings for a vote-grid picture (no scenario): VT 4, MP
+    /// thinning x4, DM along `doi` with no post-processing.
+    pub fn for_votes(doi: Doi) -> Params {
+        let mut p = Params::for_scenario(&Scenario {
+            world: crate::world::World {
+                name: String::new(),
+                bounds: crate::geometry::Aabb::new((0.0, 0.0), (1.0, 1.0)),
+                segments: Vec::new(),
+                solids: Vec::new(),
+                scoring: crate::world::Scoring::None,
+            },
+            planner: PlannerKind::Given,
+            sensor: Default::default(),
+            seed: 0,
+            arcmap_version: String::new(),
+            poses: Vec::new(),
+        });
+        p.dm.layout = DmLayout::Single(doi);
+        p
+    }
+}
+
+/// Why a set could not be prepared or a method run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProcessError {
+    /// An echo carries values no processor can use (NaN, a negative or too
+    /// short path, ...).
+    #[error("echo {index} (pose {pair_id}, firing {firing}) is invalid: {reason}")]
+    InvalidEcho {
+        /// Position of the echo in the set (0-based).
+        index: usize,
+        /// Its pose.
+        pair_id: u32,
+        /// Its firing.
+        firing: Firing,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The grid cannot be laid out or allocated.
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    /// ATM and BU need the echoes; a vote grid alone is not enough.
+    #[error("{0} needs the echoes themselves (an echo log), not only a vote grid")]
+    NeedsEchoes(Method),
+}
+
+/// Everything built before timing starts: the arc map, DM's sub-maps, the
+/// arcs and the echoes, all on one grid.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The grid every map is drawn on.
+    pub spec: GridSpec,
+    /// The arc map: votes of all arcs.
+    pub votes: VoteGrid,
+    /// DM's sub-maps, laid out as [`Params::dm`] asked.
+    pub sub_maps: SubMaps,
+    /// The arcs of the echoes (echoes without an arc left out).
+    pub arcs: Vec<Arc>,
+    /// The echoes (empty for a vote-grid picture).
+    pub echoes: Vec<Echo>,
+    /// Whether the echoes are known (false for [`Prepared::from_votes`]).
+    pub has_echoes: bool,
+}
+
+impl Prepared {
+    /// Prepared data from a vote grid alone (a picture made elsewhere):
+    /// VT, MP and DM (scanning along `doi`, or radially when the run's
+    /// [`DmLayout`] is radial) can run, ATM and BU cannot.
+    pub fn from_votes(votes: VoteGrid, doi: Doi) -> Prepared {
+        Prepared {
+            spec: votes.spec,
+            sub_maps: SubMaps::single(votes.clone(), doi),
+            votes,
+            arcs: Vec::new(),
+            echoes: Vec::new(),
+            has_echoes: false,
+        }
+    }
+}
+
+/// Checks every echo (see [`Echo::validate`]); the first bad one is named.
+pub fn validate_echoes(echoes: &[Echo]) -> Result<(), ProcessError> {
+    for (index, e) in echoes.iter().enumerate() {
+        e.validate().map_err(|reason| ProcessError::InvalidEcho {
+            index,
+            pair_id: e.pair_id,
+            firing: e.firing,
+            reason,
+        })?;
+    }
+    Ok(())
+}
+
+/// The untimed stage: validates the echoes, draws the arc map and DM's
+/// sub-maps on `spec` and lists the arcs.
+pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepared, ProcessError> {
+    validate_echoes(&set.echoes)?;
+    let votes = VoteGrid::from_echoes(spec, &set.echoes, &params.arcs)?;
+    let sub_maps = match params.dm.layout {
+        DmLayout::Groups => SubMaps::from_echoes(spec, &set.echoes, &params.arcs)?,
+        DmLayout::Single(doi) => SubMaps::single(votes.clone(), doi),
+        // The radial scan ignores the Cartesian direction.
+        DmLayout::Radial { .. } => SubMaps::single(votes.clone(), Doi::Cols),
+    };
+    let arcs = set
+        .echoes
+        .iter()
+        .filter_map(|e| Arc::from_echo(e, &params.arcs))
+        .collect();
+    Ok(Prepared {
+        spec,
+        votes,
+        sub_maps,
+        arcs,
+        echoes: set.echoes.clone(),
+        has_echoes: true,
+    })
+}
+
+/// The result of one method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// Which method.
+    pub method: Method,
+    /// The map as scored (ATM's dilated after timing, as the thesis did).
+    pub map: Map,
+    /// Processing time: only the processing call, as between the thesis's
+    /// `tic` and `toc`.
+    pub cpu: Duration,
+}
+
+/// The timed stage: runs `method` on `prepared`.
+pub fn run(method: Method, prepared: &Prepared, params: &Params) -> Result<Outcome, ProcessError> {
+    if method.needs_echoes() && !prepared.has_echoes {
+        return Err(ProcessError::NeedsEchoes(method));
+    }
+    let (map, cpu) = match method {
+        Method::Vt => timed(|| vt::threshold(&prepared.votes, params.vt_threshold)),
+        Method::Mp => timed(|| mp::process(&prepared.votes, &params.mp)),
+        Method::Dm => {
+            let dm_params = params.dm.params();
+            timed(|| dm::directional_maximum(&prepared.sub_maps, &dm_params))
+        }
+        Method::Atm => {
+            let (map, cpu) =
+                timed(|| atm::transversal_median(&prepared.arcs, &prepared.spec, &params.atm));
+            // After `toc`, before scoring, as `wall_foll_map` does.
+            (atm::dilate_for_scoring(&map), cpu)
+        }
+        Method::Bu => timed(|| bu::occupancy(&prepared.echoes, &prepared.spec, &params.bu)),
+    };
+    Ok(Outcome { method, map, cpu })
+}
+
+/// Runs `f` between two clock readings.
+fn timed<T>(f: impl FnOnce() -> T) -> (T, Duration) {
+    let start = Instant::now();
+    let out = f();
+    (out, start.elapsed())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::PairPose;
+    use crate::geometry::{Aabb, Segment, Vector2};
+    use crate::sensor::SensorParams;
+    use crate::world::{Scoring, World};
+
+    /// A 2 x 1.5 m room of four thin walls and a hand-made echo set: the
+    /// pair walks a loop 0.4 m from the walls looking at the nearest one, so
+    /// every echo is at normal incidence and its path is known exactly.
+    fn square_room() -> EchoSet {
+        let (w, h) = (2.0, 1.5);
+        let world = World {
+            name: "square".into(),
+            bounds: Aabb::new((0.0, 0.0), (w, h)),
+            segments: vec![
+                Segment::new((0.0, 0.0), (w, 0.0)),
+                Segment::new((w, 0.0), (w, h)),
+                Segment::new((w, h), (0.0, h)),
+                Segment::new((0.0, h), (0.0, 0.0)),
+            ],
+            solids: vec![],
+            scoring: Scoring::None,
+        };
+        let sensor = SensorParams::default();
+        let half_sep = sensor.separation / 2.0;
+        let mut poses = Vec::new();
+        let mut echoes = Vec::new();
+        let d = 0.4;
+        // (position, bearing, distance to the wall looked at)
+        let mut stops = Vec::new();
+        for k in 0..24 {
+            let x = 0.3 + 1.4 * k as f64 / 23.0;
+            stops.push((Point2::new(x, d), -std::f64::consts::FRAC_PI_2, d));
+            stops.push((Point2::new(x, h - d), std::f64::consts::FRAC_PI_2, d));
+        }
+        for k in 0..16 {
+            let y = 0.3 + 0.9 * k as f64 / 15.0;
+            stops.push((Point2::new(d, y), std::f64::consts::PI, d));
+            stops.push((Point2::new(w - d, y), 0.0, d));
+        }
+        for (i, (p, bearing, dist)) in stops.into_iter().enumerate() {
+            let id = i as u32;
+            let t0 = i as f64;
+            poses.push(PairPose {
+                id,
+                position: p,
+                bearing,
+                time: t0,
+            });
+            let across = Vector2::new(-bearing.sin(), bearing.cos()) * half_sep;
+            let (a, b) = (p + across, p - across);
+            let mono = 2.0 * dist;
+            let bi = (sensor.separation.powi(2) + mono * mono).sqrt();
+            for (j, (firing, tx, rx, path)) in [
+                (Firing::Aa, a, a, mono),
+                (Firing::Ab, a, b, bi),
+                (Firing::Ba, b, a, bi),
+                (Firing::Bb, b, b, mono),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                echoes.push(Echo {
+                    time: t0 + 0.05 * j as f64,
+                    pair_id: id,
+                    firing,
+                    transmitter: tx,
+                    receiver: rx,
+                    pair_position: p,
+                    bearing,
+                    half_beamwidth: sensor.half_beamwidth,
+                    path_length: path,
+                });
+            }
+        }
+        EchoSet {
+            scenario: Scenario {
+                world,
+                planner: PlannerKind::Given,
+                sensor,
+                seed: 0,
+                arcmap_version: crate::VERSION.into(),
+                poses,
+            },
+            echoes,
+        }
+    }
+
+    fn spec_of(set: &EchoSet) -> GridSpec {
+        GridSpec::around(&set.scenario.world.bounds, 0.3, 0.01).unwrap()
+    }
+
+    #[test]
+    fn methods_parse_and_print_their_names() {
+        for m in Method::ALL {
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+            assert_eq!(m.to_string(), m.name());
+            assert_eq!(m.name().to_uppercase().parse::<Method>(), Ok(m));
+        }
+        assert!("xx".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn every_method_returns_a_map_on_the_same_grid() {
+        let set = square_room();
+        let spec = spec_of(&set);
+        let params = Params::for_scenario(&set.scenario);
+        let prepared = prepare(&set, spec, &params).unwrap();
+        assert_eq!(prepared.arcs.len(), set.echoes.len());
+        assert!(prepared.votes.max_vote() >= 4);
+        for m in Method::ALL {
+            let o = run(m, &prepared, &params).unwrap();
+            assert_eq!(o.method, m);
+            assert_eq!(o.map.spec, spec, "{m}");
+            assert_eq!(o.map.values.len(), spec.len(), "{m}");
+            assert!(o.map.count_occupied() > 0, "{m} gave an empty map");
+            assert!(
+                o.map.values.iter().all(|v| (0.0..=1.0).contains(v)),
+                "{m} values outside [0, 1]"
+            );
+        }
+    }
+
+    #[test]
+    fn vt_is_the_threshold_of_the_prepared_votes() {
+        let set = square_room();
+        let params = Params::for_scenario(&set.scenario);
+        let prepared = prepare(&set, spec_of(&set), &params).unwrap();
+        let o = run(Method::Vt, &prepared, &params).unwrap();
+        assert_eq!(o.map, vt::threshold(&prepared.votes, 4));
+    }
+
+    #[test]
+    fn one_and_two_threads_give_the_same_maps() {
+        let set = square_room();
+        let spec = spec_of(&set);
+        let mut params = Params::for_scenario(&set.scenario);
+        let all = |params: &Params, threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let prepared = prepare(&set, spec, params).unwrap();
+                    Method::ALL
+                        .iter()
+                        .map(|&m| run(m, &prepared, params).unwrap().map)
+                        .collect::<Vec<_>>()
+                })
+        };
+        for layout in [
+            DmLayout::Groups,
+            DmLayout::Single(Doi::Cols),
+            DmLayout::Radial {
+                centre: Point2::new(1.0, 0.75),
+            },
+        ] {
+            params.dm = DmSettings {
+                layout,
+                post_passes: 2,
+            };
+            let one = all(&params, 1);
+            let two = all(&params, 2);
+            for (m, (a, b)) in Method::ALL.iter().zip(one.iter().zip(&two)) {
+                assert!(a == b, "{m} differs between 1 and 2 threads ({layout:?})");
+            }
+        }
+    }
+
+    #[test]
+    fn a_bad_echo_is_named() {
+        let mut set = square_room();
+        set.echoes[7].path_length = f64::NAN;
+        let params = Params::for_scenario(&set.scenario);
+        match prepare(&set, spec_of(&set), &params) {
+            Err(ProcessError::InvalidEcho { index, pair_id, .. }) => {
+                assert_eq!(index, 7);
+                assert_eq!(pair_id, set.echoes[7].pair_id);
+            }
+            other => panic!("expected InvalidEcho, got {other:?}"),
+        }
+        set.echoes[7].path_length = -1.0;
+        let err = prepare(&set, spec_of(&set), &params).unwrap_err();
+        assert!(err.to_string().contains("echo 7"), "{err}");
+    }
+
+    #[test]
+    fn a_vote_grid_alone_runs_vt_mp_dm_only() {
+        let set = square_room();
+        let params = Params::for_scenario(&set.scenario);
+        let full = prepare(&set, spec_of(&set), &params).unwrap();
+        let p = Params::for_votes(Doi::Cols);
+        let votes_only = Prepared::from_votes(full.votes.clone(), Doi::Cols);
+        for m in [Method::Vt, Method::Mp, Method::Dm] {
+            let o = run(m, &votes_only, &p).unwrap();
+            assert_eq!(o.map.spec, full.spec);
+        }
+        // VT and MP depend on the votes only: the same maps as from echoes.
+        for m in [Method::Vt, Method::Mp] {
+            assert_eq!(
+                run(m, &votes_only, &p).unwrap().map,
+                run(m, &full, &params).unwrap().map
+            );
+        }
+        for m in [Method::Atm, Method::Bu] {
+            assert_eq!(run(m, &votes_only, &p), Err(ProcessError::NeedsEchoes(m)));
+        }
+    }
+
+    #[test]
+    fn too_large_a_grid_is_an_error_not_an_abort() {
+        let set = square_room();
+        let params = Params::for_scenario(&set.scenario);
+        assert!(GridSpec::around(&set.scenario.world.bounds, 2.5, 1e-6).is_err());
+        // A spec that passes the layout check but not the allocation limit
+        // cannot be built at all: GridSpec::new refuses it.
+        let huge = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 1 << 15, 1 << 14);
+        assert!(matches!(huge, Err(GridError::TooLarge { .. })));
+        let _ = params;
+    }
+
+    #[test]
+    fn settings_follow_the_thesis_per_scenario() {
+        let mut s = square_room().scenario;
+        s.planner = PlannerKind::WallFollowing;
+        let p = Params::for_scenario(&s);
+        assert_eq!(p.vt_threshold, 4);
+        assert_eq!((p.mp.op, p.mp.iterations), (MpOp::Thin, 4));
+        assert_eq!(p.dm.layout, DmLayout::Groups);
+        assert_eq!(p.dm.post_passes, 0);
+
+        s.planner = PlannerKind::SweepingRows;
+        let p = Params::for_scenario(&s);
+        assert_eq!((p.mp.op, p.mp.iterations), (MpOp::Open, 1));
+        assert_eq!(p.dm.layout, DmLayout::Single(Doi::Cols));
+        assert_eq!(p.dm.post_passes, 2);
+
+        let centre = Point2::new(4.0, 3.0);
+        s.planner = PlannerKind::AngularScanner { centre };
+        let p = Params::for_scenario(&s);
+        assert_eq!(p.vt_threshold, 5);
+        assert_eq!(p.mp.op, MpOp::Open);
+        assert_eq!(p.dm.layout, DmLayout::Radial { centre });
+        assert_eq!(p.dm.post_passes, 2);
+        assert!(matches!(p.dm.params().mode, DmMode::Radial { .. }));
+    }
+}
