@@ -30,7 +30,8 @@ pub struct SensorParams {
     /// Sampling period of the received signal, seconds (1 us, `pulser`).
     pub sample_period: f64,
     /// Length of the recorded signal after each firing, seconds (47 ms,
-    /// `pulser`; about 8 m of path).
+    /// `pulser`; about 16 m of path, 8 m of monostatic range). Echoes whose
+    /// time of flight is later are missed.
     pub record_length: f64,
     /// Standard deviation of the Gaussian envelope, seconds. The code's
     /// `exp(-(t-t_d)^2/tao)` with `tao = 2e-9` s^2 means sigma = 31.6 us; the
@@ -45,11 +46,16 @@ pub struct SensorParams {
     /// Peak amplitude A_max of an on-axis echo at r_min. `pulser` sets 35 and
     /// then reuses the variable as a loop index (a slip that makes the
     /// amplitude grow with the sample index); the intended constant is used.
+    /// `pulser` also leaves out the angular factor; the simulator applies
+    /// Appendix A's `exp(-theta^2 / (2 sigma_T^2))`, `sigma_T = theta_0 / 2`.
     pub amplitude: f64,
     /// Standard deviation of the additive white Gaussian noise (5e-3).
     pub noise_std: f64,
-    /// Detection threshold of simple thresholding (2.75e-2, about 5.5 noise
-    /// standard deviations).
+    /// Detection threshold of simple thresholding (2.75e-2, `pulser`'s,
+    /// about 5.5 noise standard deviations; the text's Figure 2.1 example
+    /// uses 0.025 = 5 sigma). With the default noise a noise-only sample
+    /// crosses it with probability 1.9e-8, i.e. about one false alarm per
+    /// thousand 47 ms records.
     pub threshold: f64,
     /// Time between two firings, seconds; only used to time-stamp echoes.
     pub firing_interval: f64,

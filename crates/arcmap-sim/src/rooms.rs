@@ -30,6 +30,17 @@
 //! Room 3's block `room(1:48,358:360)=zeros(48,3)` appears on the page after
 //! the OCR's page break; it belongs to `case {3}` (it removes the right wall
 //! above the lowered upper wall) and is applied here.
+//!
+//! ```
+//! use arcmap_core::GridSpec;
+//! let room = arcmap_sim::rooms::room(2);
+//! assert_eq!(room.name, "room2");
+//! // The L-shaped room 1 plus the bump of room 2: ten reflecting faces.
+//! assert_eq!(room.segments.len(), 10);
+//! let spec = GridSpec::thesis(&room.bounds).unwrap();
+//! let walls = room.truth_raster(&spec).iter().filter(|&&w| w).count();
+//! assert_eq!(walls, arcmap_sim::rooms::room_pixels(2).iter().filter(|&&w| w).count());
+//! ```
 
 use arcmap_core::world::{Scoring, Strip, StripLines};
 use arcmap_core::{Aabb, Segment, World};

@@ -67,6 +67,20 @@
 //!   seed, stream `4 * pose.id + firing index`. Results do not depend on the
 //!   number of threads; [`fire_all`] runs poses in parallel with rayon and
 //!   returns echoes in pose order, then firing order aa, ab, ba, bb.
+//!
+//! ```
+//! use arcmap_core::{Firing, PairPose, Point2, SensorParams};
+//! use arcmap_sim::{rooms::room, sonar};
+//! let world = room(1);
+//! let sensor = SensorParams::default();
+//! // The pair 60 cm from the left wall, facing it.
+//! let pose = PairPose { id: 0, position: Point2::new(0.63, 1.0), bearing: std::f64::consts::PI, time: 0.0 };
+//! let echoes = sonar::fire_all(&world, &sensor, &[pose], 1);
+//! assert_eq!(echoes.len(), 4);
+//! let aa = echoes.iter().find(|e| e.firing == Firing::Aa).unwrap();
+//! // Biased long by a few millimetres, never short.
+//! assert!(aa.range() > 0.60 && aa.range() < 0.61);
+//! ```
 
 use crate::SimError;
 use arcmap_core::geometry::wrap_angle;

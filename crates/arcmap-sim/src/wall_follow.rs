@@ -46,6 +46,17 @@
 //!   give `10 (n - 1) + 1` poses.
 //! - **Time**: pose `i` is measured at `i * 4 * firing_interval` (four
 //!   firings per pose).
+//!
+//! ```
+//! use arcmap_core::SensorParams;
+//! use arcmap_sim::{rooms::room, wall_follow};
+//! let params = wall_follow::WallFollowParams::default();
+//! let steps = wall_follow::steps(&room(1), &SensorParams::default(), &params).unwrap();
+//! // Around the room and back to within 20 cm of the start.
+//! assert!((steps.last().unwrap().position - params.start).norm() < 0.2);
+//! let poses = wall_follow::poses_from_steps(&steps, 10, 0.05);
+//! assert_eq!(poses.len(), 10 * (steps.len() - 1) + 1);
+//! ```
 
 use crate::sonar::planner_range;
 use crate::SimError;
