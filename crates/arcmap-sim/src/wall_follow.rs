@@ -43,7 +43,10 @@
 //!   facing the followed wall), interpolated linearly too; headings are kept
 //!   unwrapped (accumulated turns, as in the code), so a turn sweeps the
 //!   bearing the short way. The last step is a pose as well, so `n` steps
-//!   give `10 (n - 1) + 1` poses.
+//!   give `10 (n - 1) + 1` poses (MATLAB's `interp` gives `10 n`, the last
+//!   nine extrapolated past the final step). `wall_foll_map` then truncates
+//!   positions and bearings to whole pixels and degrees (`fix`); here they
+//!   stay continuous.
 //! - **Time**: pose `i` is measured at `i * 4 * firing_interval` (four
 //!   firings per pose).
 //!
