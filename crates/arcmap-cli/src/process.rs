@@ -1,10 +1,476 @@
-//! `arcmap process` (in progress).
+//! `arcmap process`: an echo log (or a vote-grid picture) in, maps and a
+//! JSON report out.
+//!
+//! The pipeline is [`arcmap_core::process`]: the arc map is built first
+//! (untimed, as the thesis's `tic` comes after `sonarPut5`), then each
+//! method runs and is timed alone. Defaults are
+//! [`Params::for_scenario`]'s (the thesis's settings for the scenario the log
+//! records); flags override them. Every output is written atomically, and
+//! only after every method has run, so a failed run leaves no half-written
+//! file. The report's fields are documented in `docs/report.md`.
+
+use crate::picture;
+use anyhow::{bail, Context};
+use arcmap_core::atm::AtmVariant;
+use arcmap_core::dm::Doi;
+use arcmap_core::echolog;
+use arcmap_core::metrics::{self, Measures};
+use arcmap_core::mp::MpOp;
+use arcmap_core::process::{self, DmLayout, Method, Outcome, Params, Prepared};
+use arcmap_core::{EchoSet, GridSpec, Point2, VoteGrid};
+use serde::Serialize;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// The version of the `report.json` layout (see `docs/report.md`).
+pub const REPORT_SCHEMA_VERSION: u32 = 1;
 
 /// Arguments of `arcmap process`.
 #[derive(Debug, clap::Args)]
-pub struct ProcessArgs {}
+pub struct ProcessArgs {
+    /// Methods to run: vt, mp, dm, atm, bu, or all (comma-separated list
+    /// allowed, e.g. `vt,dm`).
+    #[arg(short, long, default_value = "all")]
+    pub method: String,
+    /// The echo log (MCAP) to read; `-` for stdin. Default: stdin when it is
+    /// not a terminal.
+    #[arg(short, long, value_name = "FILE", conflicts_with = "votes")]
+    pub input: Option<PathBuf>,
+    /// A vote grid as a grayscale PNG (8 or 16 bit, pixel = votes, row 0 on
+    /// top) instead of a log; only vt, mp and dm can run on it.
+    #[arg(long, value_name = "FILE")]
+    pub votes: Option<PathBuf>,
+    /// Output folder (created if its parent exists).
+    #[arg(short, long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// VT: keep cells with at least T votes (thesis: 4 indoors, 5 in
+    /// example 2).
+    #[arg(long, value_name = "T")]
+    pub threshold: Option<u16>,
+    /// MP: thinning (bwmorph 'thin') or opening with a 3x3 square.
+    #[arg(long, value_name = "thin|open")]
+    pub mp_op: Option<String>,
+    /// MP: number of iterations (thesis: thinning x4 indoors).
+    #[arg(long, value_name = "N")]
+    pub iterations: Option<u32>,
+    /// DM: direction of interest: groups (the four Cartesian sub-maps,
+    /// indoors), rows, cols (all echoes in one map, scanned per row / per
+    /// column), radial (about the planner's centre, or the grid's centre).
+    #[arg(long, value_name = "rows|cols|groups|radial")]
+    pub doi: Option<String>,
+    /// DM: passes of bridge + dilate after the maximum (thesis: 0 indoors,
+    /// 2 in the chapter 3 examples).
+    #[arg(long, value_name = "N")]
+    pub dm_post_passes: Option<u32>,
+    /// ATM: published (Choset et al. 2003, transversal intersections) or
+    /// thesis (shared cells, per-coordinate median).
+    #[arg(long, value_name = "published|thesis")]
+    pub atm_variant: Option<String>,
+    /// ATM: smallest crossing angle of a transversal intersection, degrees.
+    #[arg(long, value_name = "DEG")]
+    pub min_crossing_angle: Option<f64>,
+    /// Padding of the grid around the world's bounds, metres (thesis: 2.5).
+    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_PADDING)]
+    pub grid_padding: f64,
+    /// Cell size, metres (thesis: 0.01).
+    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION)]
+    pub resolution: f64,
+}
+
+/// Where the data came from.
+enum Input {
+    /// An echo log.
+    Log { set: Box<EchoSet>, name: String },
+    /// A vote-grid picture.
+    Votes { votes: VoteGrid, name: String },
+}
+
+/// Parses `--method`: a name, a comma-separated list, or `all`.
+pub fn parse_methods(s: &str) -> anyhow::Result<Vec<Method>> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim) {
+        if part.eq_ignore_ascii_case("all") {
+            out.extend(Method::ALL);
+        } else {
+            out.push(part.parse::<Method>()?);
+        }
+    }
+    out.sort();
+    out.dedup();
+    if out.is_empty() {
+        bail!("no method given");
+    }
+    Ok(out)
+}
+
+/// Checks that `dir` exists or can be created, without creating it yet.
+fn check_out_dir(dir: &Path) -> anyhow::Result<()> {
+    if dir.is_dir() {
+        return Ok(());
+    }
+    if dir.exists() {
+        bail!("output path {} exists and is not a folder", dir.display());
+    }
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        bail!(
+            "cannot create output folder {}: its parent {} does not exist",
+            dir.display(),
+            parent.display()
+        );
+    }
+    Ok(())
+}
+
+fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
+    if let Some(path) = &args.votes {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let votes = picture::votes_from_png(&bytes, args.resolution)
+            .with_context(|| format!("cannot read vote grid {}", path.display()))?;
+        return Ok(Input::Votes {
+            votes,
+            name: path.display().to_string(),
+        });
+    }
+    let from_stdin = match &args.input {
+        Some(p) if p.as_os_str() == "-" => true,
+        Some(_) => false,
+        None => {
+            if std::io::stdin().is_terminal() {
+                bail!("no input: give -i FILE (or -i - for stdin), --votes FILE, or pipe an echo log in");
+            }
+            true
+        }
+    };
+    if from_stdin {
+        let set = echolog::read_echo_set(std::io::stdin().lock())
+            .context("cannot read the echo log from stdin")?;
+        Ok(Input::Log {
+            set: Box::new(set),
+            name: "-".into(),
+        })
+    } else {
+        let path = args.input.as_deref().unwrap_or(Path::new("-"));
+        let set = echolog::read_echo_set_file(path)
+            .with_context(|| format!("cannot read echo log {}", path.display()))?;
+        Ok(Input::Log {
+            set: Box::new(set),
+            name: path.display().to_string(),
+        })
+    }
+}
+
+fn parse_doi(s: &str, radial_centre: Point2) -> anyhow::Result<DmLayout> {
+    Ok(match s.to_ascii_lowercase().as_str() {
+        "groups" => DmLayout::Groups,
+        "rows" => DmLayout::Single(Doi::Rows),
+        "cols" | "columns" => DmLayout::Single(Doi::Cols),
+        "radial" => DmLayout::Radial {
+            centre: radial_centre,
+        },
+        other => bail!("unknown --doi '{other}' (known: rows, cols, groups, radial)"),
+    })
+}
+
+/// Applies the flags over the defaults.
+fn apply_flags(
+    params: &mut Params,
+    args: &ProcessArgs,
+    radial_centre: Point2,
+) -> anyhow::Result<()> {
+    if let Some(t) = args.threshold {
+        params.vt_threshold = t;
+    }
+    if let Some(op) = &args.mp_op {
+        params.mp.op = match op.to_ascii_lowercase().as_str() {
+            "thin" => MpOp::Thin,
+            "open" => MpOp::Open,
+            other => bail!("unknown --mp-op '{other}' (known: thin, open)"),
+        };
+    }
+    if let Some(n) = args.iterations {
+        params.mp.iterations = n;
+    }
+    if let Some(d) = &args.doi {
+        params.dm.layout = parse_doi(d, radial_centre)?;
+    }
+    if let Some(n) = args.dm_post_passes {
+        params.dm.post_passes = n;
+    }
+    if let Some(v) = &args.atm_variant {
+        params.atm.variant = match v.to_ascii_lowercase().as_str() {
+            "published" => AtmVariant::Published,
+            "thesis" => AtmVariant::ThesisSharedCells,
+            other => bail!("unknown --atm-variant '{other}' (known: published, thesis)"),
+        };
+    }
+    if let Some(deg) = args.min_crossing_angle {
+        if !(deg.is_finite() && (0.0..=90.0).contains(&deg)) {
+            bail!("--min-crossing-angle must lie in [0, 90] degrees, got {deg}");
+        }
+        params.atm.min_crossing_angle = deg.to_radians();
+    }
+    Ok(())
+}
+
+/// The parameters of one method as they appear in `report.json`.
+pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value {
+    use serde_json::json;
+    match method {
+        Method::Vt => json!({ "threshold": params.vt_threshold }),
+        Method::Mp => json!({
+            "op": match params.mp.op { MpOp::Thin => "thin", MpOp::Open => "open" },
+            "iterations": params.mp.iterations,
+        }),
+        Method::Dm => {
+            let mut v = json!({
+                "doi": params.dm.layout.name(),
+                "post_passes": params.dm.post_passes,
+            });
+            if let DmLayout::Radial { centre } = params.dm.layout {
+                v["centre"] = json!([centre.x, centre.y]);
+            }
+            v
+        }
+        Method::Atm => json!({
+            "variant": match params.atm.variant {
+                AtmVariant::Published => "published",
+                AtmVariant::ThesisSharedCells => "thesis",
+            },
+            "min_crossing_angle_deg": params.atm.min_crossing_angle.to_degrees(),
+            "isolated": match params.atm.isolated {
+                arcmap_core::atm::IsolatedArcs::Drop => "drop",
+                arcmap_core::atm::IsolatedArcs::Midpoint => "midpoint",
+            },
+        }),
+        Method::Bu => serde_json::to_value(params.bu).unwrap_or(serde_json::Value::Null),
+    }
+}
+
+/// The scenario part of the report.
+#[derive(Debug, Serialize)]
+pub struct ScenarioSummary {
+    /// World name.
+    pub world: String,
+    /// Planner short name (`wf`, `vd`, `rows`, `scanner`, `given`).
+    pub planner: String,
+    /// The planner with its parameters (e.g. the scanner's centre).
+    pub planner_detail: arcmap_core::PlannerKind,
+    /// Simulation seed.
+    pub seed: u64,
+    /// Number of pair poses.
+    pub poses: usize,
+    /// Number of registered echoes.
+    pub echoes: usize,
+    /// Firings that registered no echo.
+    pub missed_firings: usize,
+    /// The arcmap version that made the log.
+    pub log_arcmap_version: String,
+    /// Sensor parameters, SI units.
+    pub sensor: arcmap_core::SensorParams,
+}
+
+/// One method's entry in the report.
+#[derive(Debug, Serialize)]
+pub struct MethodReport {
+    /// Method short name.
+    pub method: &'static str,
+    /// Its parameters.
+    pub params: serde_json::Value,
+    /// Its measures, when the world is known.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measures: Option<Measures>,
+    /// Processing time, milliseconds (the timed stage only).
+    pub cpu_ms: f64,
+    /// Occupied cells of the map (value above 0).
+    pub occupied_cells: usize,
+}
+
+/// The whole `report.json`.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// Layout version ([`REPORT_SCHEMA_VERSION`]).
+    pub schema_version: u32,
+    /// The arcmap version that wrote the report.
+    pub arcmap_version: &'static str,
+    /// `echo_log` or `votes_png`.
+    pub input_kind: &'static str,
+    /// The input file (`-` for stdin).
+    pub input: String,
+    /// The scenario recorded in the log (absent for a picture).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<ScenarioSummary>,
+    /// The grid every map is drawn on.
+    pub grid: GridSpec,
+    /// How echoes became arcs (absent for a picture).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arcs: Option<serde_json::Value>,
+    /// Largest vote count in the arc map.
+    pub max_votes: u16,
+    /// One entry per method run, in the order vt, mp, dm, atm, bu.
+    pub methods: Vec<MethodReport>,
+}
+
+/// One method's entry, from its outcome.
+pub fn method_report(
+    outcome: &Outcome,
+    params: &Params,
+    world: Option<&arcmap_core::World>,
+) -> MethodReport {
+    MethodReport {
+        method: outcome.method.name(),
+        params: method_params_json(outcome.method, params),
+        measures: world.map(|w| metrics::evaluate(&outcome.map, w)),
+        cpu_ms: outcome.cpu.as_secs_f64() * 1e3,
+        occupied_cells: outcome.map.count_occupied(),
+    }
+}
 
 /// Runs `arcmap process`.
-pub fn run(_args: ProcessArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
+    let mut methods = parse_methods(&args.method)?;
+    check_out_dir(&args.out)?;
+    let input = read_input(&args)?;
+
+    let (prepared, params, set) = match input {
+        Input::Log { set, name } => {
+            let spec = GridSpec::around(
+                &set.scenario.world.bounds,
+                args.grid_padding,
+                args.resolution,
+            )
+            .context("cannot lay out the grid")?;
+            let mut params = Params::for_scenario(&set.scenario);
+            let centre = match set.scenario.planner {
+                arcmap_core::PlannerKind::AngularScanner { centre } => centre,
+                _ => grid_centre(&spec),
+            };
+            apply_flags(&mut params, &args, centre)?;
+            let prepared = process::prepare(&set, spec, &params)
+                .with_context(|| format!("cannot process {name}"))?;
+            (prepared, params, Some((set, name)))
+        }
+        Input::Votes { votes, name } => {
+            let centre = grid_centre(&votes.spec);
+            let mut params = Params::for_votes(Doi::Cols);
+            apply_flags(&mut params, &args, centre)?;
+            if params.dm.layout == DmLayout::Groups {
+                bail!("--doi groups needs the echoes' bearings; with --votes use rows, cols or radial");
+            }
+            let explicit: Vec<Method> = methods
+                .iter()
+                .copied()
+                .filter(|m| m.needs_echoes())
+                .collect();
+            if !args
+                .method
+                .split(',')
+                .any(|m| m.trim().eq_ignore_ascii_case("all"))
+            {
+                if let Some(m) = explicit.first() {
+                    return Err(process::ProcessError::NeedsEchoes(*m))
+                        .with_context(|| format!("cannot run {m} on {name}"));
+                }
+            }
+            // `all` on a picture: the methods a picture allows.
+            methods.retain(|m| !m.needs_echoes());
+            let doi = match params.dm.layout {
+                DmLayout::Single(d) => d,
+                _ => Doi::Cols,
+            };
+            (Prepared::from_votes(votes, doi), params, None)
+        }
+    };
+
+    let mut outcomes = Vec::with_capacity(methods.len());
+    for &m in &methods {
+        outcomes.push(process::run(m, &prepared, &params).with_context(|| format!("{m} failed"))?);
+    }
+
+    let world = set.as_ref().map(|(s, _)| &s.scenario.world);
+    let report = Report {
+        schema_version: REPORT_SCHEMA_VERSION,
+        arcmap_version: arcmap_core::VERSION,
+        input_kind: if set.is_some() {
+            "echo_log"
+        } else {
+            "votes_png"
+        },
+        input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
+            args.votes
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        }),
+        scenario: set.as_ref().map(|(s, _)| summary(s)),
+        grid: prepared.spec,
+        arcs: set.as_ref().map(|_| {
+            serde_json::json!({
+                "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
+                "count": prepared.arcs.len(),
+            })
+        }),
+        max_votes: prepared.votes.votes.iter().copied().max().unwrap_or(0),
+        methods: outcomes
+            .iter()
+            .map(|o| method_report(o, &params, world))
+            .collect(),
+    };
+
+    // Everything computed: now write.
+    let out = &crate::output::prepare_out_dir(&args.out)?;
+    picture::write_png(
+        &out.join("votes.png"),
+        &picture::votes_picture(&prepared.votes),
+    )?;
+    picture::write_png(
+        &out.join("votes-view.png"),
+        &picture::votes_view(&prepared.votes),
+    )?;
+    let truth = world.map(|w| w.truth_raster(&prepared.spec));
+    let poses: Vec<Point2> = set
+        .as_ref()
+        .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
+        .unwrap_or_default();
+    for o in &outcomes {
+        picture::write_png(
+            &out.join(format!("{}.png", o.method)),
+            &picture::map_picture(&o.map),
+        )?;
+        if let Some(t) = &truth {
+            picture::write_png(
+                &out.join(format!("{}-overlay.png", o.method)),
+                &picture::overlay_picture(&o.map, Some(t), &poses),
+            )?;
+        }
+    }
+    let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
+    json.push(b'\n');
+    crate::output::write_bytes_atomically(&out.join("report.json"), &json)?;
+    Ok(())
+}
+
+fn grid_centre(spec: &GridSpec) -> Point2 {
+    let e = spec.extent();
+    Point2::new((e.min.x + e.max.x) / 2.0, (e.min.y + e.max.y) / 2.0)
+}
+
+/// The scenario summary of a log.
+pub fn summary(set: &EchoSet) -> ScenarioSummary {
+    let s = &set.scenario;
+    ScenarioSummary {
+        world: s.world.name.clone(),
+        planner: s.planner.short_name().to_string(),
+        planner_detail: s.planner,
+        seed: s.seed,
+        poses: s.poses.len(),
+        echoes: set.echoes.len(),
+        missed_firings: set.missed_firings(),
+        log_arcmap_version: s.arcmap_version.clone(),
+        sensor: s.sensor,
+    }
 }

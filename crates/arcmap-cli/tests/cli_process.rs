@@ -1,0 +1,731 @@
+//! End-to-end tests of `arcmap process`: files written, pictures upright and
+//! of the right size, the report's fields, determinism across thread counts,
+//! MATLAB semantics on vote-grid pictures, and every error case.
+
+use image::{ImageBuffer, Luma};
+use serde_json::Value;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+
+const BIN: &str = env!("CARGO_BIN_EXE_arcmap");
+const METHODS: [&str; 5] = ["vt", "mp", "dm", "atm", "bu"];
+
+fn arcmap(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run arcmap")
+}
+
+fn ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "arcmap failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A temporary folder kept for the whole test run.
+fn scratch() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| tempfile::tempdir().expect("tempdir"))
+        .path()
+}
+
+/// Room 1 with wall following, seed 0, simulated once.
+fn room1_log() -> &'static Path {
+    static LOG: OnceLock<PathBuf> = OnceLock::new();
+    LOG.get_or_init(|| {
+        let p = scratch().join("room1-wf.mcap");
+        ok(&arcmap(&[
+            "simulate",
+            "--world",
+            "room1",
+            "--planner",
+            "wf",
+            "--seed",
+            "0",
+            "-o",
+            p.to_str().unwrap(),
+        ]));
+        p
+    })
+}
+
+/// Processes room 1 with all methods once; returns the output folder.
+fn room1_all() -> &'static Path {
+    static OUT: OnceLock<PathBuf> = OnceLock::new();
+    OUT.get_or_init(|| {
+        let out = scratch().join("room1-all");
+        ok(&arcmap(&[
+            "process",
+            "--method",
+            "all",
+            "-i",
+            room1_log().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        out
+    })
+}
+
+fn report(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
+    serde_json::from_str(&text).expect("report.json parses")
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn gray16_png(w: u32, h: u32, f: impl Fn(u32, u32) -> u16) -> Vec<u8> {
+    let img: ImageBuffer<Luma<u16>, Vec<u16>> = ImageBuffer::from_fn(w, h, |x, y| Luma([f(x, y)]));
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png).unwrap();
+    bytes.into_inner()
+}
+
+fn write_votes_png(name: &str, w: u32, h: u32, f: impl Fn(u32, u32) -> u16) -> PathBuf {
+    let p = scratch().join(name);
+    std::fs::write(&p, gray16_png(w, h, f)).unwrap();
+    p
+}
+
+/// Black pixels (value 0) of an 8-bit map picture, as (x, y), y down.
+fn black_pixels(path: &Path) -> (u32, u32, Vec<(u32, u32)>) {
+    let img = image::open(path).expect("decode").to_luma8();
+    let black = img
+        .enumerate_pixels()
+        .filter(|(_, _, p)| p[0] == 0)
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    (img.width(), img.height(), black)
+}
+
+#[test]
+fn every_method_writes_every_file_with_the_grid_size() {
+    let out = room1_all();
+    let mut expected = vec![
+        "report.json".to_string(),
+        "votes-view.png".into(),
+        "votes.png".into(),
+    ];
+    for m in METHODS {
+        expected.push(format!("{m}.png"));
+        expected.push(format!("{m}-overlay.png"));
+    }
+    expected.sort();
+    assert_eq!(files_in(out), expected);
+    let r = report(out);
+    let (w, h) = (
+        r["grid"]["width"].as_u64().unwrap() as u32,
+        r["grid"]["height"].as_u64().unwrap() as u32,
+    );
+    // Room 1 is 360 x 210 cm, padded by 250 cells on every side.
+    assert_eq!((w, h), (860, 710));
+    for f in &expected {
+        if f.ends_with(".png") {
+            let img = image::open(out.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+            assert_eq!((img.width(), img.height()), (w, h), "{f}");
+        }
+    }
+    let votes = image::open(out.join("votes.png")).unwrap();
+    assert_eq!(votes.color(), image::ColorType::L16);
+    let overlay = image::open(out.join("vt-overlay.png")).unwrap();
+    assert_eq!(overlay.color(), image::ColorType::Rgb8);
+}
+
+#[test]
+fn report_has_every_documented_field() {
+    let r = report(room1_all());
+    assert_eq!(r["schema_version"], 1);
+    assert!(r["arcmap_version"].is_string());
+    assert_eq!(r["input_kind"], "echo_log");
+    assert!(r["input"].is_string());
+    let s = &r["scenario"];
+    assert_eq!(s["world"], "room1");
+    assert_eq!(s["planner"], "wf");
+    assert_eq!(s["seed"], 0);
+    for k in ["poses", "echoes", "missed_firings"] {
+        assert!(s[k].is_u64(), "{k}");
+    }
+    assert!(s["poses"].as_u64().unwrap() > 100);
+    assert!(s["echoes"].as_u64().unwrap() > 100);
+    assert!(s["log_arcmap_version"].is_string());
+    assert!(s["planner_detail"].is_object());
+    assert!((s["sensor"]["separation"].as_f64().unwrap() - 0.09).abs() < 1e-12);
+    for k in ["origin", "resolution", "width", "height"] {
+        assert!(!r["grid"][k].is_null(), "grid.{k}");
+    }
+    assert!(r["arcs"]["count"].as_u64().unwrap() > 100);
+    assert!(r["arcs"]["bistatic_half_span_deg"].is_number());
+    assert!(r["max_votes"].as_u64().unwrap() >= 4);
+    let methods = r["methods"].as_array().unwrap();
+    let names: Vec<&str> = methods
+        .iter()
+        .map(|m| m["method"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, METHODS);
+    for m in methods {
+        let name = m["method"].as_str().unwrap();
+        assert!(m["params"].is_object(), "{name} params");
+        assert!(m["cpu_ms"].as_f64().unwrap() >= 0.0, "{name} cpu_ms");
+        let occupied = m["occupied_cells"].as_u64().unwrap();
+        assert!(occupied > 0, "{name} map is empty");
+        let ms = &m["measures"];
+        for k in [
+            "mae_px",
+            "fill_pct",
+            "lines",
+            "mae_filled_px",
+            "occupied_detection_pct",
+            "empty_detection_pct",
+            "wall_within_2cm_pct",
+            "wall_within_5cm_pct",
+            "mean_cell_error_cm",
+        ] {
+            assert!(ms[k].is_number(), "{name}.measures.{k} = {}", ms[k]);
+        }
+        assert_eq!(ms["occupied_cells"].as_u64(), Some(occupied));
+        let fill = ms["fill_pct"].as_f64().unwrap();
+        assert!((0.0..=100.0).contains(&fill), "{name} fill {fill}");
+    }
+    // The thesis's indoor defaults.
+    assert_eq!(methods[0]["params"]["threshold"], 4);
+    assert_eq!(methods[1]["params"]["op"], "thin");
+    assert_eq!(methods[1]["params"]["iterations"], 4);
+    assert_eq!(methods[2]["params"]["doi"], "groups");
+    assert_eq!(methods[2]["params"]["post_passes"], 0);
+}
+
+#[test]
+fn flags_override_the_defaults() {
+    let out = scratch().join("room1-flags");
+    ok(&arcmap(&[
+        "process",
+        "--method",
+        "vt,mp",
+        "-i",
+        room1_log().to_str().unwrap(),
+        "--threshold",
+        "7",
+        "--mp-op",
+        "open",
+        "--iterations",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let r = report(&out);
+    let m = r["methods"].as_array().unwrap();
+    assert_eq!(m.len(), 2);
+    assert_eq!(m[0]["params"]["threshold"], 7);
+    assert_eq!(m[1]["params"]["op"], "open");
+    assert_eq!(m[1]["params"]["iterations"], 2);
+    // A higher threshold keeps fewer cells than the default 4.
+    let default_vt = report(room1_all())["methods"][0]["occupied_cells"]
+        .as_u64()
+        .unwrap();
+    assert!(m[0]["occupied_cells"].as_u64().unwrap() < default_vt);
+    assert!(!out.join("dm.png").exists());
+}
+
+#[test]
+fn simulate_pipes_into_process() {
+    let out = scratch().join("pipe-atm");
+    let mut sim = Command::new(BIN)
+        .args(["simulate", "--world", "room1", "--planner", "wf"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim_out = sim.stdout.take().unwrap();
+    let process = Command::new(BIN)
+        .args(["process", "--method", "atm", "--out", out.to_str().unwrap()])
+        .stdin(Stdio::from(sim_out))
+        .output()
+        .unwrap();
+    assert!(sim.wait().unwrap().success());
+    ok(&process);
+    let r = report(&out);
+    assert_eq!(r["input"], "-");
+    assert_eq!(r["methods"][0]["method"], "atm");
+    assert!(out.join("atm.png").exists() && out.join("atm-overlay.png").exists());
+    // The same as reading the file.
+    let from_file = report(room1_all());
+    assert_eq!(
+        r["methods"][0]["measures"],
+        from_file["methods"][3]["measures"]
+    );
+}
+
+#[test]
+fn explicit_stdin_dash_reads_the_log() {
+    let out = scratch().join("stdin-dash");
+    let mut child = Command::new(BIN)
+        .args([
+            "process",
+            "-m",
+            "vt",
+            "-i",
+            "-",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bytes = std::fs::read(room1_log()).unwrap();
+    child.stdin.take().unwrap().write_all(&bytes).unwrap();
+    let o = child.wait_with_output().unwrap();
+    ok(&o);
+    assert_eq!(
+        report(&out)["methods"][0]["measures"],
+        report(room1_all())["methods"][0]["measures"]
+    );
+}
+
+/// Drops the `cpu_ms` values, the only part allowed to differ between runs.
+fn without_timings(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.trim_start().starts_with("\"cpu_ms\""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_report_and_pictures() {
+    let mut texts = Vec::new();
+    let mut dirs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = scratch().join(format!("threads-{threads}"));
+        let o = Command::new(BIN)
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "process",
+                "--method",
+                "all",
+                "-i",
+                room1_log().to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        ok(&o);
+        texts.push(without_timings(
+            &std::fs::read_to_string(out.join("report.json")).unwrap(),
+        ));
+        dirs.push(out);
+    }
+    assert_eq!(texts[0], texts[1]);
+    for f in files_in(&dirs[0]) {
+        if f.ends_with(".png") {
+            assert_eq!(
+                std::fs::read(dirs[0].join(&f)).unwrap(),
+                std::fs::read(dirs[1].join(&f)).unwrap(),
+                "{f} differs between 1 and 2 threads"
+            );
+        }
+    }
+}
+
+#[test]
+fn votes_picture_keeps_its_size_and_stays_upright() {
+    // 7 x 5 picture with one mark of 9 votes in the top-left corner.
+    let input = write_votes_png(
+        "mark.png",
+        7,
+        5,
+        |x, y| if (x, y) == (0, 0) { 9 } else { 0 },
+    );
+    let out = scratch().join("votes-mark");
+    ok(&arcmap(&[
+        "process",
+        "--votes",
+        input.to_str().unwrap(),
+        "--method",
+        "all",
+        "--threshold",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    // `all` on a picture runs the methods a picture allows; no overlays.
+    let mut expected: Vec<String> = [
+        "dm.png",
+        "mp.png",
+        "report.json",
+        "votes-view.png",
+        "votes.png",
+        "vt.png",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    expected.sort();
+    assert_eq!(files_in(&out), expected);
+    let (w, h, black) = black_pixels(&out.join("vt.png"));
+    assert_eq!((w, h), (7, 5));
+    assert_eq!(black, vec![(0, 0)]);
+    let (_, _, black) = black_pixels(&out.join("votes-view.png"));
+    assert_eq!(black, vec![(0, 0)]);
+    // votes.png gives the input back.
+    let back = image::open(out.join("votes.png")).unwrap().to_luma16();
+    assert_eq!(back.get_pixel(0, 0)[0], 9);
+    assert_eq!(back.pixels().filter(|p| p[0] != 0).count(), 1);
+    let r = report(&out);
+    assert_eq!(r["input_kind"], "votes_png");
+    assert!(r.get("scenario").is_none());
+    assert!(r["methods"][0].get("measures").is_none());
+    assert_eq!(r["grid"]["width"], 7);
+    assert_eq!(r["grid"]["height"], 5);
+    assert_eq!(r["max_votes"], 9);
+}
+
+#[test]
+fn eight_bit_votes_pictures_are_read_too() {
+    let img: ImageBuffer<Luma<u8>, Vec<u8>> =
+        ImageBuffer::from_fn(3, 2, |x, y| Luma([if (x, y) == (2, 1) { 5 } else { 0 }]));
+    let p = scratch().join("eight.png");
+    img.save(&p).unwrap();
+    let out = scratch().join("votes-eight");
+    ok(&arcmap(&[
+        "process",
+        "--votes",
+        p.to_str().unwrap(),
+        "-m",
+        "vt",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert_eq!(black_pixels(&out.join("vt.png")).2, vec![(2, 1)]);
+}
+
+#[test]
+fn dm_ties_on_a_picture_go_to_the_leftmost_or_topmost_cell() {
+    // Every cell has 5 votes: each row (or column) is one long tie.
+    let input = write_votes_png("flat.png", 4, 3, |_, _| 5);
+    for (doi, expect) in [
+        ("rows", vec![(0, 0), (0, 1), (0, 2)]),
+        ("cols", vec![(0, 0), (1, 0), (2, 0), (3, 0)]),
+    ] {
+        let out = scratch().join(format!("votes-dm-{doi}"));
+        ok(&arcmap(&[
+            "process",
+            "--votes",
+            input.to_str().unwrap(),
+            "-m",
+            "dm",
+            "--doi",
+            doi,
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        let (_, _, mut black) = black_pixels(&out.join("dm.png"));
+        black.sort_by_key(|&(x, y)| (y, x));
+        let mut expect = expect;
+        expect.sort_by_key(|&(x, y)| (y, x));
+        assert_eq!(black, expect, "--doi {doi}");
+        assert_eq!(report(&out)["methods"][0]["params"]["doi"], doi);
+    }
+}
+
+/// MATLAB's `bwmorph(BW,'thin',n)` on a picture (row 0 on top), written from
+/// its documented algorithm (Lam, Lee & Suen 1992, p. 879: two
+/// subiterations, neighbours x1..x8 counter-clockwise from east, north being
+/// the row above), as an independent reference.
+fn matlab_thin(img: &[Vec<bool>], n: usize) -> Vec<Vec<bool>> {
+    let h = img.len() as i64;
+    let w = img[0].len() as i64;
+    let mut cur = img.to_vec();
+    for _ in 0..n {
+        let before = cur.clone();
+        for sub in 0..2 {
+            let src = cur.clone();
+            let at =
+                |x: i64, y: i64| x >= 0 && y >= 0 && x < w && y < h && src[y as usize][x as usize];
+            for y in 0..h {
+                for x in 0..w {
+                    if !src[y as usize][x as usize] {
+                        continue;
+                    }
+                    // x1 = E, x2 = NE, x3 = N, x4 = NW, x5 = W, x6 = SW, x7 = S, x8 = SE.
+                    let nb = [
+                        at(x + 1, y),
+                        at(x + 1, y - 1),
+                        at(x, y - 1),
+                        at(x - 1, y - 1),
+                        at(x - 1, y),
+                        at(x - 1, y + 1),
+                        at(x, y + 1),
+                        at(x + 1, y + 1),
+                    ];
+                    let xk = |k: usize| nb[(k - 1) % 8];
+                    let xh = (1..=4)
+                        .filter(|&i| !xk(2 * i - 1) && (xk(2 * i) || xk(2 * i + 1)))
+                        .count();
+                    let n1 = (1..=4).filter(|&k| xk(2 * k - 1) || xk(2 * k)).count();
+                    let n2 = (1..=4).filter(|&k| xk(2 * k) || xk(2 * k + 1)).count();
+                    let g2 = (2..=3).contains(&n1.min(n2));
+                    let g3 = if sub == 0 {
+                        !((xk(2) || xk(3) || !xk(8)) && xk(1))
+                    } else {
+                        !((xk(6) || xk(7) || !xk(4)) && xk(5))
+                    };
+                    if xh == 1 && g2 && g3 {
+                        cur[y as usize][x as usize] = false;
+                    }
+                }
+            }
+        }
+        if cur == before {
+            break;
+        }
+    }
+    cur
+}
+
+#[test]
+fn thinning_a_picture_matches_matlab() {
+    // An asymmetric blob: a 2 x 2 block (MATLAB thins it to its bottom-left
+    // pixel, so a flipped picture would give a different answer), an L and
+    // a thick bar.
+    let rows = [
+        "..........",
+        ".##.......",
+        ".##...##..",
+        "......##..",
+        "..#######.",
+        "..#######.",
+        "..#####...",
+        "..##......",
+        "..........",
+    ];
+    let pic: Vec<Vec<bool>> = rows
+        .iter()
+        .map(|r| r.chars().map(|c| c == '#').collect())
+        .collect();
+    let (w, h) = (pic[0].len() as u32, pic.len() as u32);
+    let input = write_votes_png("blob.png", w, h, |x, y| pic[y as usize][x as usize] as u16);
+    for n in [1usize, 4] {
+        let out = scratch().join(format!("votes-thin-{n}"));
+        ok(&arcmap(&[
+            "process",
+            "--votes",
+            input.to_str().unwrap(),
+            "-m",
+            "mp",
+            "--mp-op",
+            "thin",
+            "--iterations",
+            &n.to_string(),
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        let expect = matlab_thin(&pic, n);
+        let (_, _, black) = black_pixels(&out.join("mp.png"));
+        let mut got = vec![vec![false; w as usize]; h as usize];
+        for (x, y) in black {
+            got[y as usize][x as usize] = true;
+        }
+        assert_eq!(got, expect, "thin x{n}");
+    }
+    // The 2 x 2 block's survivor is its bottom-left pixel (x 1, y 2).
+    assert!(matlab_thin(&pic, 1)[2][1]);
+    assert!(!matlab_thin(&pic, 1)[1][1]);
+}
+
+/// Runs a failing command: exit status 1, one error line, nothing written.
+fn fails(args: &[&str], out: &Path, needle: &str) {
+    let o = arcmap(args);
+    assert_eq!(o.status.code(), Some(1), "{args:?} should fail");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "one line expected: {err}");
+    assert!(err.starts_with("arcmap: error: "), "{err}");
+    assert!(
+        err.to_lowercase().contains(&needle.to_lowercase()),
+        "{err} should mention {needle}"
+    );
+    assert!(files_in(out).is_empty(), "{} not empty", out.display());
+}
+
+#[test]
+fn unreadable_input_is_one_error_line() {
+    let out = scratch().join("err-unreadable");
+    fails(
+        &[
+            "process",
+            "-i",
+            "/nonexistent/log.mcap",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "/nonexistent/log.mcap",
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_non_mcap_input_is_refused() {
+    let p = scratch().join("not-a-log.txt");
+    std::fs::write(&p, "hello, I am not an MCAP file\n").unwrap();
+    let out = scratch().join("err-notmcap");
+    fails(
+        &[
+            "process",
+            "-i",
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "MCAP",
+    );
+}
+
+#[test]
+fn a_grid_too_large_is_refused() {
+    let out = scratch().join("err-huge");
+    fails(
+        &[
+            "process",
+            "-i",
+            room1_log().to_str().unwrap(),
+            "--resolution",
+            "1e-6",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "too large",
+    );
+}
+
+#[test]
+fn a_missing_output_parent_is_refused() {
+    let out = scratch().join("no-such-parent").join("out");
+    fails(
+        &[
+            "process",
+            "-i",
+            room1_log().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "does not exist",
+    );
+    assert!(!out.parent().unwrap().exists());
+}
+
+#[test]
+fn atm_and_bu_need_an_echo_log() {
+    let input = write_votes_png("for-atm.png", 4, 4, |_, _| 1);
+    for m in ["atm", "bu"] {
+        let out = scratch().join(format!("err-votes-{m}"));
+        fails(
+            &[
+                "process",
+                "--votes",
+                input.to_str().unwrap(),
+                "-m",
+                m,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            "echoes",
+        );
+    }
+}
+
+#[test]
+fn invalid_ranges_are_refused() {
+    // A log whose first echo's path length is patched to a negative value
+    // (same number of characters, so the MCAP framing stays valid; the CRC
+    // check or the echo check refuses it, either way with one line).
+    let bytes = std::fs::read(room1_log()).unwrap();
+    let key = b"\"path_length\":";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("a path_length field")
+        + key.len();
+    for (name, patch) in [("negative", b"-".as_slice()), ("nan", b"N".as_slice())] {
+        let mut b = bytes.clone();
+        b[at] = patch[0];
+        let p = scratch().join(format!("bad-{name}.mcap"));
+        std::fs::write(&p, &b).unwrap();
+        let out = scratch().join(format!("err-range-{name}"));
+        let o = arcmap(&[
+            "process",
+            "-i",
+            p.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(1));
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(files_in(&out).is_empty());
+    }
+}
+
+#[test]
+fn unknown_flag_values_are_refused() {
+    let out = scratch().join("err-flags");
+    let log = room1_log().to_str().unwrap();
+    fails(
+        &[
+            "process",
+            "-i",
+            log,
+            "-m",
+            "xx",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "unknown method",
+    );
+    fails(
+        &[
+            "process",
+            "-i",
+            log,
+            "--doi",
+            "diagonal",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "doi",
+    );
+    fails(
+        &[
+            "process",
+            "-i",
+            log,
+            "--mp-op",
+            "close",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "mp-op",
+    );
+}
