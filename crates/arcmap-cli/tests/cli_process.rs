@@ -653,35 +653,98 @@ fn atm_and_bu_need_an_echo_log() {
     }
 }
 
+/// Rewrites an echo log with the first echo message changed by `patch`
+/// (a valid MCAP with valid CRCs, so only the echo check can refuse it).
+fn log_with_first_echo(bytes: &[u8], patch: impl Fn(&mut Value)) -> Vec<u8> {
+    let metadata: Vec<mcap::records::Metadata> = mcap::read::LinearReader::new(bytes)
+        .unwrap()
+        .filter_map(|r| match r.unwrap() {
+            mcap::records::Record::Metadata(m) => Some(m),
+            _ => None,
+        })
+        .collect();
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .create(&mut out)
+            .unwrap();
+        for m in &metadata {
+            w.write_metadata(m).unwrap();
+        }
+        let mut channel = None;
+        for (i, msg) in mcap::MessageStream::new(bytes).unwrap().enumerate() {
+            let msg = msg.unwrap();
+            let id = *channel.get_or_insert_with(|| {
+                let s = msg.channel.schema.as_ref().unwrap();
+                let sid = w.add_schema(&s.name, &s.encoding, &s.data).unwrap();
+                w.add_channel(
+                    sid,
+                    &msg.channel.topic,
+                    &msg.channel.message_encoding,
+                    &msg.channel.metadata,
+                )
+                .unwrap()
+            });
+            let mut data = msg.data.to_vec();
+            if i == 0 {
+                let mut v: Value = serde_json::from_slice(&data).unwrap();
+                patch(&mut v);
+                data = serde_json::to_vec(&v).unwrap();
+            }
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: id,
+                    sequence: msg.sequence,
+                    log_time: msg.log_time,
+                    publish_time: msg.publish_time,
+                },
+                &data,
+            )
+            .unwrap();
+        }
+        w.finish().unwrap();
+    }
+    out.into_inner()
+}
+
 #[test]
 fn invalid_ranges_are_refused() {
-    // A log whose first echo's path length is patched to a negative value
-    // (same number of characters, so the MCAP framing stays valid; the CRC
-    // check or the echo check refuses it, either way with one line).
     let bytes = std::fs::read(room1_log()).unwrap();
-    let key = b"\"path_length\":";
-    let at = bytes
-        .windows(key.len())
-        .position(|w| w == key)
-        .expect("a path_length field")
-        + key.len();
-    for (name, patch) in [("negative", b"-".as_slice()), ("nan", b"N".as_slice())] {
-        let mut b = bytes.clone();
-        b[at] = patch[0];
+    // Unchanged, the rewritten log is accepted: the rewriting is faithful.
+    let same = scratch().join("rewritten.mcap");
+    std::fs::write(&same, log_with_first_echo(&bytes, |_| {})).unwrap();
+    let out = scratch().join("rewritten-out");
+    ok(&arcmap(&[
+        "process",
+        "-m",
+        "vt",
+        "-i",
+        same.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    // JSON has no NaN: serde_json writes a non-finite number as null.
+    for (name, value) in [("negative", serde_json::json!(-0.5)), ("nan", Value::Null)] {
         let p = scratch().join(format!("bad-{name}.mcap"));
-        std::fs::write(&p, &b).unwrap();
+        std::fs::write(
+            &p,
+            log_with_first_echo(&bytes, |v| v["path_length"] = value.clone()),
+        )
+        .unwrap();
         let out = scratch().join(format!("err-range-{name}"));
-        let o = arcmap(&[
-            "process",
-            "-i",
-            p.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(1));
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(err.lines().count(), 1, "{err}");
-        assert!(files_in(&out).is_empty());
+        fails(
+            &[
+                "process",
+                "-i",
+                p.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            "echo message 0",
+        );
     }
 }
 
