@@ -9,11 +9,8 @@ mod output;
 mod picture;
 mod process;
 mod reproduce;
-// Used by reproduce once the processors' entry point lands.
-#[allow(dead_code)]
 mod sheet;
 mod simulate;
-#[allow(dead_code)]
 mod thesis_tables;
 
 use clap::{Parser, Subcommand};

@@ -1,10 +1,567 @@
-//! `arcmap reproduce` (in progress).
+//! `arcmap reproduce`: the thesis's experiment matrix in one command.
+//!
+//! Runs the eight scenarios of the thesis (examples 1 and 2 of chapter 3;
+//! rooms 1-3 with wall following and with Voronoi tracing, chapter 4) with
+//! all five methods and `--seeds N` seeds each (seeds `0..N`), and writes to
+//! `--out DIR` (default `reproduction`):
+//!
+//! - `tables.md`: Tables 3.1 and 4.1-4.6 in the thesis's shape, each arcmap
+//!   figure beside the thesis's (mean ± sample standard deviation over the
+//!   seeds when N > 1), plus a table of measures that do not reward
+//!   emptiness; the same tables are printed on stdout;
+//! - `report.json`: one entry per scenario with its name and, per method,
+//!   the measures of `arcmap process` (`metrics::Measures` and `cpu_ms`) as
+//!   mean, standard deviation and per-seed values, and the thesis's values;
+//! - `<scenario>.png`: a sheet of the world with the pair positions, the
+//!   arc map and the five maps, labelled (seed 0; see [`crate::sheet`]).
+//!
+//! Each scenario's poses are planned once (the planners are deterministic)
+//! and simulated once per seed. The runs (scenario x seed) go in parallel
+//! with rayon and are collected in order, so every number but CPU time is
+//! identical whatever the thread count. CPU time is each processor's own
+//! measured time (`process::run`'s `cpu`), taken while other runs share the
+//! machine; it is a wall-clock figure of one processor on a busy machine,
+//! comparable between methods, not a benchmark (see the criterion benches).
+//!
+//! Progress goes to stderr as one rewritten line when stderr is a terminal,
+//! and nothing is written there otherwise.
+
+use crate::thesis_tables::{self, ThesisValues, METHODS, SCENARIOS};
+use crate::{output, picture, sheet};
+use anyhow::{bail, Context};
+use arcmap_core::metrics;
+use arcmap_core::process::{self, Method, Params};
+use arcmap_core::{EchoSet, GridSpec, PairPose, PlannerKind, SensorParams, World};
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Arguments of `arcmap reproduce`.
 #[derive(Debug, clap::Args)]
-pub struct ReproduceArgs {}
+pub struct ReproduceArgs {
+    /// Seeds per scenario: the simulation runs with seeds 0..N.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub seeds: u64,
+    /// Output folder for tables.md, report.json and the PNG sheets; created
+    /// if missing (its parent must exist).
+    #[arg(long, default_value = "reproduction")]
+    pub out: PathBuf,
+}
+
+/// One of the eight scenarios: a built-in world and a planner.
+#[derive(Debug, Clone)]
+struct ScenarioDef {
+    name: &'static str,
+    world: World,
+    planner: PlannerKind,
+    poses: Vec<PairPose>,
+}
+
+/// The eight scenarios, planned (poses computed once).
+fn scenarios(sensor: &SensorParams) -> anyhow::Result<Vec<ScenarioDef>> {
+    SCENARIOS
+        .par_iter()
+        .map(|&name| {
+            let (world_name, planner) = match name.split_once('-') {
+                Some((w, "wf")) => (w, Some(PlannerKind::WallFollowing)),
+                Some((w, "vd")) => (w, Some(PlannerKind::VoronoiTracing)),
+                _ => (name, None),
+            };
+            let world = arcmap_sim::world_by_name(world_name)?;
+            let planner = planner.unwrap_or_else(|| arcmap_sim::default_planner(&world));
+            let poses = arcmap_sim::plan(&world, &planner, sensor)
+                .with_context(|| format!("cannot plan scenario {name}"))?;
+            Ok(ScenarioDef {
+                name,
+                world,
+                planner,
+                poses,
+            })
+        })
+        .collect()
+}
+
+/// One method's result in one run.
+#[derive(Debug, Clone)]
+struct MethodRun {
+    /// The measures of `arcmap process`, as JSON (so that every numeric
+    /// field of `metrics::Measures` is summarised without naming it here).
+    measures: serde_json::Map<String, Value>,
+}
+
+/// One run: a scenario with one seed.
+#[derive(Debug)]
+struct Run {
+    scenario: usize,
+    echoes: usize,
+    /// In [`METHODS`] order.
+    methods: Vec<MethodRun>,
+    /// The sheet, for seed 0.
+    png: Option<Vec<u8>>,
+}
+
+/// The `process` method of a thesis table name.
+fn method_of(name: &str) -> anyhow::Result<Method> {
+    Method::ALL
+        .iter()
+        .copied()
+        .find(|m| m.name().eq_ignore_ascii_case(name))
+        .with_context(|| format!("no method {name}"))
+}
+
+/// Simulates and processes one run.
+fn run_one(
+    def: &ScenarioDef,
+    index: usize,
+    seed: u64,
+    sensor: &SensorParams,
+) -> anyhow::Result<Run> {
+    let set: EchoSet =
+        arcmap_sim::simulate_poses(&def.world, def.planner, sensor, seed, def.poses.clone())?;
+    let params = Params::for_scenario(&set.scenario);
+    // The grid of `arcmap process`: the thesis's 1 cm cells with its 2.5 m
+    // of padding round the world.
+    let spec = GridSpec::thesis(&def.world.bounds)?;
+    let prepared = process::prepare(&set, spec, &params)?;
+    let mut methods = Vec::with_capacity(METHODS.len());
+    let mut maps = Vec::with_capacity(METHODS.len());
+    for name in METHODS {
+        let outcome = process::run(method_of(name)?, &prepared, &params)?;
+        let measures = metrics::evaluate(&outcome.map, &def.world);
+        let mut json = match serde_json::to_value(&measures)? {
+            Value::Object(m) => m,
+            _ => bail!("measures are not a JSON object"),
+        };
+        json.insert(
+            "cpu_ms".into(),
+            serde_json::json!(outcome.cpu.as_secs_f64() * 1e3),
+        );
+        methods.push(MethodRun { measures: json });
+        maps.push(outcome.map);
+    }
+    let png = if seed == 0 {
+        let notes = METHODS
+            .iter()
+            .zip(&methods)
+            .map(|(name, m)| {
+                let num = |k: &str| m.measures.get(k).and_then(Value::as_f64);
+                format!(
+                    "{name:<3} MAE {:>5} px  fill {:>6}  {:>7.1} ms",
+                    num("mae_px").map_or("-".into(), |v| format!("{v:.1}")),
+                    num("fill_pct").map_or("-".into(), |v| format!("{v:.1}%")),
+                    num("cpu_ms").unwrap_or(f64::NAN)
+                )
+            })
+            .chain([
+                String::new(),
+                format!("{} poses, {} echoes", def.poses.len(), set.echoes.len()),
+            ])
+            .collect();
+        let input = sheet::SheetInput {
+            title: format!(
+                "{} - {} in {}, seed 0 (arcmap {})",
+                def.name,
+                def.planner.short_name(),
+                def.world.name,
+                arcmap_core::VERSION
+            ),
+            world: &def.world,
+            poses: &def.poses,
+            votes: &prepared.votes,
+            maps: METHODS
+                .iter()
+                .zip(&maps)
+                .map(|(n, m)| (n.to_string(), m))
+                .collect(),
+            notes,
+        };
+        Some(picture::encode_png(&sheet::render(&input))?)
+    } else {
+        None
+    };
+    Ok(Run {
+        scenario: index,
+        echoes: set.echoes.len(),
+        methods,
+        png,
+    })
+}
+
+/// Mean, sample standard deviation and count of some numbers.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Stat {
+    mean: f64,
+    std: f64,
+    n: usize,
+}
+
+impl Stat {
+    fn of(values: &[f64]) -> Option<Stat> {
+        if values.is_empty() {
+            return None;
+        }
+        let n = values.len();
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let std = if n > 1 {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        Some(Stat { mean, std, n })
+    }
+}
+
+/// One method in one scenario of the report.
+#[derive(Debug, Serialize)]
+struct MethodReport {
+    method: &'static str,
+    /// Mean, std and count over seeds of every numeric measure (null when
+    /// no seed gave a number).
+    measures: BTreeMap<String, Option<Stat>>,
+    /// The measures of each seed, in seed order.
+    per_seed: Vec<serde_json::Map<String, Value>>,
+    /// The thesis's values.
+    thesis: Option<ThesisValues>,
+}
+
+/// One scenario of the report.
+#[derive(Debug, Serialize)]
+struct ScenarioReport {
+    name: &'static str,
+    world: String,
+    planner: &'static str,
+    poses: usize,
+    echoes: Stat,
+    methods: Vec<MethodReport>,
+}
+
+/// The whole report.
+#[derive(Debug, Serialize)]
+struct Report {
+    arcmap_version: &'static str,
+    seeds: Vec<u64>,
+    scenarios: Vec<ScenarioReport>,
+}
+
+fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64) -> Report {
+    let scenarios = defs
+        .iter()
+        .enumerate()
+        .map(|(si, def)| {
+            let mine: Vec<&Run> = runs.iter().filter(|r| r.scenario == si).collect();
+            let echoes: Vec<f64> = mine.iter().map(|r| r.echoes as f64).collect();
+            let methods = METHODS
+                .iter()
+                .enumerate()
+                .map(|(mi, &method)| {
+                    let per_seed: Vec<_> = mine
+                        .iter()
+                        .map(|r| r.methods[mi].measures.clone())
+                        .collect();
+                    let mut keys: Vec<&String> = per_seed.iter().flat_map(|m| m.keys()).collect();
+                    keys.sort();
+                    keys.dedup();
+                    let measures = keys
+                        .into_iter()
+                        .map(|k| {
+                            let vals: Vec<f64> =
+                                per_seed.iter().filter_map(|m| m.get(k)?.as_f64()).collect();
+                            (k.clone(), Stat::of(&vals))
+                        })
+                        .collect();
+                    MethodReport {
+                        method,
+                        measures,
+                        per_seed,
+                        thesis: thesis_tables::thesis_values(def.name, method),
+                    }
+                })
+                .collect();
+            ScenarioReport {
+                name: def.name,
+                world: def.world.name.clone(),
+                planner: def.planner.short_name(),
+                poses: def.poses.len(),
+                echoes: Stat::of(&echoes).unwrap_or(Stat {
+                    mean: 0.0,
+                    std: 0.0,
+                    n: 0,
+                }),
+                methods,
+            }
+        })
+        .collect();
+    Report {
+        arcmap_version: arcmap_core::VERSION,
+        seeds: (0..seeds).collect(),
+        scenarios,
+    }
+}
+
+/// Which measure a table shows.
+#[derive(Clone, Copy)]
+enum Measure {
+    Mae,
+    Fill,
+    Cpu,
+}
+
+impl Measure {
+    fn key(self) -> &'static str {
+        match self {
+            Measure::Mae => "mae_px",
+            Measure::Fill => "fill_pct",
+            Measure::Cpu => "cpu_ms",
+        }
+    }
+    fn thesis(self, t: &ThesisValues) -> f64 {
+        match self {
+            Measure::Mae => t.mae_px,
+            Measure::Fill => t.fill_pct,
+            Measure::Cpu => t.cpu_s,
+        }
+    }
+}
+
+/// `mean ± std (thesis)` for one cell.
+fn cell(report: &Report, scenario: &str, method: &str, measure: Measure) -> String {
+    let Some(s) = report.scenarios.iter().find(|s| s.name == scenario) else {
+        return "?".into();
+    };
+    let Some(m) = s.methods.iter().find(|m| m.method == method) else {
+        return "?".into();
+    };
+    let ours = match m.measures.get(measure.key()).copied().flatten() {
+        Some(st) => {
+            let digits = if matches!(measure, Measure::Cpu) && st.mean < 10.0 {
+                2
+            } else {
+                1
+            };
+            if report.seeds.len() > 1 {
+                format!("{:.*} ± {:.*}", digits, st.mean, digits, st.std)
+            } else {
+                format!("{:.*}", digits, st.mean)
+            }
+        }
+        None => "n/a".into(),
+    };
+    match &m.thesis {
+        Some(t) => format!("{ours} ({})", thesis_number(measure.thesis(t))),
+        None => ours,
+    }
+}
+
+/// A thesis figure as printed: whole numbers with one decimal (`32.0`),
+/// others as they are (`0.67`, `7.12`).
+fn thesis_number(v: f64) -> String {
+    if v.fract() == 0.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The tables of the thesis, as Markdown.
+fn tables(report: &Report) -> String {
+    let mut md = String::new();
+    let seeds = report.seeds.len();
+    md.push_str("# arcmap reproduce: the thesis's tables beside arcmap's\n\n");
+    md.push_str(&format!(
+        "arcmap {}, {} seed{} (0..{}). Each cell: arcmap's figure{} (the thesis's in brackets). \
+         Mean absolute error in pixels (1 cm cells), fill ratio in percent, CPU time: arcmap \
+         in milliseconds (this machine, runs in parallel), the thesis in seconds (MATLAB, P4).\n\n",
+        report.arcmap_version,
+        seeds,
+        if seeds == 1 { "" } else { "s" },
+        seeds,
+        if seeds > 1 {
+            " as mean ± sample standard deviation over the seeds"
+        } else {
+            ""
+        },
+    ));
+    md.push_str("## Table 3.1: error criteria for the two simulation examples\n\n");
+    md.push_str(
+        "| method | MAE ex. 1 | MAE ex. 2 | fill ex. 1 | fill ex. 2 | CPU ex. 1 (ms (s)) | CPU ex. 2 (ms (s)) |\n",
+    );
+    md.push_str("|---|---|---|---|---|---|---|\n");
+    for m in METHODS {
+        md.push_str(&format!("| {m} "));
+        for measure in [Measure::Mae, Measure::Fill, Measure::Cpu] {
+            for s in ["example1", "example2"] {
+                md.push_str(&format!("| {} ", cell(report, s, m, measure)));
+            }
+        }
+        md.push_str("|\n");
+    }
+    let room_tables = [
+        (
+            "4.1",
+            "Mean absolute error (pixels), indoor simulations with WF",
+            "wf",
+            Measure::Mae,
+        ),
+        (
+            "4.2",
+            "Fill ratio (percent), indoor simulations with WF",
+            "wf",
+            Measure::Fill,
+        ),
+        (
+            "4.3",
+            "CPU time (arcmap ms, thesis s), indoor simulations with WF",
+            "wf",
+            Measure::Cpu,
+        ),
+        (
+            "4.4",
+            "Mean absolute error (pixels), indoor simulations with VD tracing",
+            "vd",
+            Measure::Mae,
+        ),
+        (
+            "4.5",
+            "Fill ratio (percent), indoor simulations with VD tracing",
+            "vd",
+            Measure::Fill,
+        ),
+        (
+            "4.6",
+            "CPU time (arcmap ms, thesis s), indoor simulations with VD tracing",
+            "vd",
+            Measure::Cpu,
+        ),
+    ];
+    for (no, title, planner, measure) in room_tables {
+        md.push_str(&format!("\n## Table {no}: {title}\n\n"));
+        md.push_str("| method | room 1 | room 2 | room 3 |\n|---|---|---|---|\n");
+        for m in METHODS {
+            md.push_str(&format!("| {m} "));
+            for room in 1..=3 {
+                md.push_str(&format!(
+                    "| {} ",
+                    cell(report, &format!("room{room}-{planner}"), m, measure)
+                ));
+            }
+            md.push_str("|\n");
+        }
+    }
+    md.push_str(
+        "\n## Beyond the thesis: measures that do not reward emptiness\n\n\
+         Each cell: mean distance from the map's occupied cells to the true faces (cm) / \
+         share of the true faces within 5 cm of an occupied cell (%), means over the seeds.\n\n",
+    );
+    md.push_str("| method |");
+    for s in SCENARIOS {
+        md.push_str(&format!(" {s} |"));
+    }
+    md.push_str("\n|---|");
+    for _ in SCENARIOS {
+        md.push_str("---|");
+    }
+    md.push('\n');
+    for m in METHODS {
+        md.push_str(&format!("| {m} |"));
+        for s in SCENARIOS {
+            let get = |k: &str| {
+                report
+                    .scenarios
+                    .iter()
+                    .find(|x| x.name == s)
+                    .and_then(|x| x.methods.iter().find(|y| y.method == m))
+                    .and_then(|y| y.measures.get(k).copied().flatten())
+                    .map_or("n/a".to_string(), |st| format!("{:.1}", st.mean))
+            };
+            md.push_str(&format!(
+                " {} / {} |",
+                get("mean_cell_error_cm"),
+                get("wall_within_5cm_pct")
+            ));
+        }
+        md.push('\n');
+    }
+    md
+}
+
+/// Checks `--out` before any work: its parent must exist.
+fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
+    if let Some(parent) = out.parent() {
+        if !parent.as_os_str().is_empty() && !parent.is_dir() {
+            bail!(
+                "cannot create output folder '{}': its parent '{}' does not exist",
+                out.display(),
+                parent.display()
+            );
+        }
+    }
+    if out.exists() && !out.is_dir() {
+        bail!("output folder '{}' is a file, not a folder", out.display());
+    }
+    Ok(())
+}
 
 /// Runs `arcmap reproduce`.
-pub fn run(_args: ReproduceArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
+    check_out(&args.out)?;
+    let dir = output::prepare_out_dir(&args.out)?;
+    let sensor = SensorParams::default();
+    let defs = scenarios(&sensor)?;
+    let jobs: Vec<(usize, u64)> = (0..defs.len())
+        .flat_map(|s| (0..args.seeds).map(move |seed| (s, seed)))
+        .collect();
+    let total = jobs.len();
+    let done = AtomicUsize::new(0);
+    let progress = std::io::stderr().is_terminal();
+    let show = |n: usize| {
+        if progress {
+            let width = 30;
+            let filled = n * width / total.max(1);
+            let mut err = std::io::stderr().lock();
+            let _ = write!(
+                err,
+                "\rreproduce [{}{}] {n}/{total} runs",
+                "#".repeat(filled),
+                " ".repeat(width - filled)
+            );
+            let _ = err.flush();
+        }
+    };
+    show(0);
+    let runs: Vec<Run> = jobs
+        .par_iter()
+        .map(|&(s, seed)| {
+            let r = run_one(&defs[s], s, seed, &sensor)
+                .with_context(|| format!("scenario {} seed {seed}", defs[s].name));
+            show(done.fetch_add(1, Ordering::Relaxed) + 1);
+            r
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if progress {
+        eprintln!();
+    }
+    let report = summarise(&defs, &runs, args.seeds);
+    let md = tables(&report);
+    output::write_bytes_atomically(&dir.join("tables.md"), md.as_bytes())?;
+    let json = serde_json::to_vec_pretty(&report)?;
+    output::write_bytes_atomically(&dir.join("report.json"), &json)?;
+    for r in &runs {
+        if let Some(png) = &r.png {
+            let path = dir.join(format!("{}.png", defs[r.scenario].name));
+            output::write_bytes_atomically(&path, png)?;
+        }
+    }
+    let mut stdout = std::io::stdout().lock();
+    stdout.write_all(md.as_bytes())?;
+    writeln!(
+        stdout,
+        "\nwrote tables.md, report.json and {} pictures to {}",
+        defs.len(),
+        dir.display()
+    )?;
+    Ok(())
 }

@@ -12,13 +12,13 @@
 //! ```
 //!
 //! The world panel draws the true walls in light blue with the pair
-//! positions as red crosses; the arc map is `picture::votes_view` (darker =
+//! positions as red crosses and a 12 cm red tick along each line of sight; the arc map is `picture::votes_view` (darker =
 //! more votes); each processed map is `picture::overlay_picture` over the
 //! true walls, so misplaced cells stand out. Labels use the 8x8 bitmap font
 //! of the `font8x8` crate drawn at twice its size.
 
 use crate::picture;
-use arcmap_core::{GridSpec, Map, Point2, VoteGrid, World};
+use arcmap_core::{GridSpec, Map, PairPose, Point2, VoteGrid, World};
 use image::{imageops, Rgb, RgbImage};
 
 /// Margin kept around the world's bounds in each panel, metres.
@@ -36,8 +36,8 @@ pub struct SheetInput<'a> {
     pub title: String,
     /// The world (true walls and bounds).
     pub world: &'a World,
-    /// Pair positions.
-    pub positions: &'a [Point2],
+    /// Pair poses (positions and lines of sight).
+    pub poses: &'a [PairPose],
     /// The arc map.
     pub votes: &'a VoteGrid,
     /// The processed maps with their labels, in panel order (BU, MP, VT,
@@ -65,9 +65,14 @@ fn crop_rect(spec: &GridSpec, world: &World) -> (u32, u32, u32, u32) {
     )
 }
 
-/// Draws `text` at (x, y) in black with the 8x8 font; characters outside
-/// ASCII are drawn as `?`.
+/// Draws `text` at (x, y) with the 8x8 font at twice its size; characters
+/// outside ASCII are drawn as `?`.
 pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8; 3]) {
+    draw_text_scaled(img, x, y, text, colour, FONT_SCALE);
+}
+
+/// Draws `text` at (x, y) with the 8x8 font scaled by `scale`.
+fn draw_text_scaled(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8; 3], scale: u32) {
     let mut cx = x;
     for ch in text.chars() {
         let code = if ch.is_ascii() {
@@ -79,10 +84,10 @@ pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8; 3]
         for (gy, bits) in glyph.iter().enumerate() {
             for gx in 0..8u32 {
                 if bits >> gx & 1 == 1 {
-                    for sy in 0..FONT_SCALE {
-                        for sx in 0..FONT_SCALE {
-                            let px = cx + gx * FONT_SCALE + sx;
-                            let py = y + gy as u32 * FONT_SCALE + sy;
+                    for sy in 0..scale {
+                        for sx in 0..scale {
+                            let px = cx + gx * scale + sx;
+                            let py = y + gy as u32 * scale + sy;
                             if px < img.width() && py < img.height() {
                                 img.put_pixel(px, py, Rgb(colour));
                             }
@@ -91,7 +96,35 @@ pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8; 3]
                 }
             }
         }
-        cx += 8 * FONT_SCALE;
+        cx += 8 * scale;
+    }
+}
+
+/// Length of the line-of-sight ticks drawn from each pair position, metres.
+const LOS_TICK: f64 = 0.12;
+
+/// Draws each pose's line of sight as a short red tick on a panel cropped
+/// at `origin` (picture pixels) from a picture of `spec`.
+fn draw_lines_of_sight(
+    img: &mut RgbImage,
+    spec: &GridSpec,
+    origin: (u32, u32),
+    poses: &[PairPose],
+) {
+    let steps = (LOS_TICK / (spec.resolution * 0.5)).ceil() as usize;
+    for p in poses {
+        let dir = arcmap_core::Vector2::new(p.bearing.cos(), p.bearing.sin());
+        for k in 0..=steps {
+            let q = p.position + dir * (LOS_TICK * k as f64 / steps as f64);
+            let Some((col, row)) = spec.cell_of(&q) else {
+                continue;
+            };
+            let y = (spec.height - 1 - row) as i64 - i64::from(origin.1);
+            let x = col as i64 - i64::from(origin.0);
+            if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+                img.put_pixel(x as u32, y as u32, Rgb(picture::POSE_COLOUR));
+            }
+        }
     }
 }
 
@@ -107,9 +140,10 @@ pub fn render(input: &SheetInput<'_>) -> RgbImage {
         crop(&picture::overlay_picture(
             &Map::empty(spec),
             Some(&truth),
-            input.positions,
+            &input.poses.iter().map(|p| p.position).collect::<Vec<_>>(),
         )),
     ));
+    draw_lines_of_sight(&mut panels[0].1, &spec, (x0, y0), input.poses);
     let arcs = picture::votes_view(input.votes);
     let arcs = imageops::crop_imm(&arcs, x0, y0, w, h).to_image();
     panels.push((
@@ -159,14 +193,10 @@ pub fn render(input: &SheetInput<'_>) -> RgbImage {
         }
     }
     let (px, py) = place(panels.len() as u32);
+    // Notes at the font's own size, so that a line of about 45 characters
+    // fits the narrowest (room) panel.
     for (i, line) in input.notes.iter().enumerate() {
-        draw_text(
-            &mut sheet,
-            px,
-            py + 4 + i as u32 * (8 * FONT_SCALE + 4),
-            line,
-            [0, 0, 0],
-        );
+        draw_text_scaled(&mut sheet, px, py + 4 + i as u32 * 12, line, [0, 0, 0], 1);
     }
     sheet
 }

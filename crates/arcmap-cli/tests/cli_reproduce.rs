@@ -1,0 +1,151 @@
+//! `arcmap reproduce`: the thesis's eight scenarios x five methods, tables,
+//! report and pictures.
+
+use std::process::Command;
+
+const SCENARIOS: [&str; 8] = [
+    "example1", "example2", "room1-wf", "room2-wf", "room3-wf", "room1-vd", "room2-vd", "room3-vd",
+];
+const METHODS: [&str; 5] = ["BU", "MP", "VT", "ATM", "DM"];
+
+fn arcmap() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_arcmap"))
+}
+
+#[test]
+fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tmp");
+    let run = arcmap()
+        .args(["reproduce", "--seeds", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    // Not a terminal: nothing noisy on stderr.
+    assert!(stderr.trim().is_empty(), "{stderr}");
+
+    // tables.md: Table 3.1 and 4.1-4.6, every method row filled.
+    let md = std::fs::read_to_string(out.join("tables.md")).unwrap();
+    for t in ["3.1", "4.1", "4.2", "4.3", "4.4", "4.5", "4.6"] {
+        assert!(md.contains(&format!("Table {t}")), "Table {t} missing");
+    }
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("Table 4.6"));
+    let rows: Vec<&str> = md
+        .lines()
+        .filter(|l| METHODS.iter().any(|m| l.starts_with(&format!("| {m} "))))
+        .collect();
+    // 5 methods in each of the 7 thesis tables and the extra one.
+    assert_eq!(rows.len(), 5 * 8, "{md}");
+    for row in &rows {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        for c in &cells[2..cells.len() - 1] {
+            assert!(
+                !c.is_empty() && !c.contains("n/a") && !c.contains('?'),
+                "{row}"
+            );
+            // Every arcmap figure is a number, beside the thesis's.
+            let first = c.split_whitespace().next().unwrap();
+            assert!(first.parse::<f64>().is_ok(), "{row}");
+        }
+    }
+
+    // report.json: 8 entries, each with 5 methods, measures and thesis values.
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let entries = report["scenarios"].as_array().unwrap();
+    assert_eq!(entries.len(), 8);
+    for (e, name) in entries.iter().zip(SCENARIOS) {
+        assert_eq!(e["name"], name);
+        let methods = e["methods"].as_array().unwrap();
+        assert_eq!(methods.len(), 5);
+        for (m, mname) in methods.iter().zip(METHODS) {
+            assert_eq!(m["method"], mname);
+            for k in ["mae_px", "fill_pct", "cpu_ms"] {
+                assert!(m["measures"][k]["mean"].is_number(), "{name} {mname} {k}");
+            }
+            let fill = m["measures"]["fill_pct"]["mean"].as_f64().unwrap();
+            assert!((0.0..=100.0).contains(&fill));
+            assert!(m["thesis"]["mae_px"].is_number());
+            assert_eq!(m["per_seed"].as_array().unwrap().len(), 1);
+        }
+    }
+
+    // One sheet per scenario, a real PNG.
+    for name in SCENARIOS {
+        let bytes = std::fs::read(out.join(format!("{name}.png"))).unwrap();
+        let img = image::load_from_memory(&bytes).unwrap();
+        assert!(img.width() > 400 && img.height() > 200);
+    }
+
+    // One thread gives the same report (but for CPU times) and pictures.
+    let out1 = dir.path().join("one");
+    let run1 = arcmap()
+        .env("RAYON_NUM_THREADS", "1")
+        .args(["reproduce", "--out"])
+        .arg(&out1)
+        .output()
+        .unwrap();
+    assert!(run1.status.success());
+    let report1: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out1.join("report.json")).unwrap()).unwrap();
+    assert_eq!(without_cpu(report), without_cpu(report1));
+    for name in SCENARIOS {
+        let png = |d: &std::path::Path| std::fs::read(d.join(format!("{name}.png"))).unwrap();
+        // The sheet's notes print CPU times, so compare the pictures' size
+        // and the map panels only through the report; sizes must agree.
+        let (a, b) = (
+            image::load_from_memory(&png(&out)).unwrap(),
+            image::load_from_memory(&png(&out1)).unwrap(),
+        );
+        assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+    }
+}
+
+/// The report with every `cpu_ms` removed.
+fn without_cpu(mut v: serde_json::Value) -> serde_json::Value {
+    match &mut v {
+        serde_json::Value::Object(m) => {
+            m.remove("cpu_ms");
+            for x in m.values_mut() {
+                *x = without_cpu(x.take());
+            }
+        }
+        serde_json::Value::Array(a) => {
+            for x in a.iter_mut() {
+                *x = without_cpu(x.take());
+            }
+        }
+        _ => {}
+    }
+    v
+}
+
+#[test]
+fn a_missing_out_parent_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("no").join("such").join("dir");
+    let run = arcmap()
+        .args(["reproduce", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("does not exist"), "{stderr}");
+    assert!(!dir.path().join("no").exists());
+}
+
+#[test]
+fn zero_seeds_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = arcmap()
+        .args(["reproduce", "--seeds", "0", "--out"])
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+}
