@@ -70,9 +70,11 @@
 //!
 //! Scoring: [`Scoring::Radial`] about the centre, 360 lines (one per
 //! degree) from 0.05 m to 1.25 m (half-way to the scanner, beyond the
-//! object and its arcs' thick parts but inside the circle of pairs). Each
-//! radial line's first maximum met from outside inwards is compared with
-//! the true object's, in the spirit of `room_suc`.
+//! object but inside the circle of pairs). Each radial line is sampled one
+//! cell per step from the centre outwards (`metrics`' definition); its
+//! first maximum is compared with the true object's, in the spirit of
+//! `room_suc`. As the object is star-shaped about the centre and empty
+//! inside, the true first maximum is where the line leaves the object.
 //!
 //! [`StripLines::Columns`]: arcmap_core::world::StripLines::Columns
 //! [`Scoring::Radial`]: arcmap_core::world::Scoring::Radial
