@@ -69,7 +69,9 @@
 //! At each sample, the range to the nearest obstacle is taken in the four
 //! axis directions 0, 90, 180 and 270 degrees (in that order, as `direc`)
 //! by exact ray casting against the reflecting segments from the pair's
-//! centre. `voron2` uses `sonarPut_d`, the nearest hit anywhere in the
+//! centre (in a world of thin surfaces, not against the bounds' edges,
+//! which reflect nothing; a sample whose four rays meet no segment is
+//! dropped). `voron2` uses `sonarPut_d`, the nearest hit anywhere in the
 //! beam; along an axis from a point at least 30 cm from every corner the
 //! nearest hit in a 12.5-degree beam is the axial one except near a wall's
 //! end, and the exact ray is deterministic and needs no sensor model. Every
@@ -101,8 +103,9 @@ pub struct VoronoiParams {
     /// axis; 5 cm, five cells).
     pub min_generator_separation: f64,
     /// Samples keep at least this far from every wall, metres (10 cm, about
-    /// a small platform's radius; no diagram edge of rooms 1-3 outside the
-    /// corner zones comes nearer).
+    /// a small platform's radius). A guard for user worlds: in rooms 1-3 the
+    /// nearest sample outside the corner zones is 21.5 cm from a wall, so it
+    /// removes nothing there.
     pub min_clearance: f64,
 }
 
@@ -411,8 +414,10 @@ fn diagram_candidates(world: &World, params: &VoronoiParams) -> Result<Vec<Candi
                 return None;
             }
             let mut ranges = [None; 4];
+            // Aim at what can echo: the reflecting segments, not the bounds'
+            // edges that close a world of thin surfaces.
             for (r, dir) in ranges.iter_mut().zip(&axes) {
-                *r = ray_range(&walls, &position, dir);
+                *r = ray_range(&world.segments, &position, dir);
             }
             ranges
                 .iter()
