@@ -1,1 +1,75 @@
-fn main() {}
+//! Criterion benchmarks of ATM and BU (issue 3): room 1 with wall following
+//! (seed 0, about 1750 arcs), and a ten times larger echo set (seeds 0..9
+//! concatenated), on the thesis grid. Only the processing is timed, as the
+//! thesis timed it: arcs are made beforehand, and ATM's 3x3 dilation for
+//! scoring is left out.
+//!
+//! `cargo bench --bench atm_bu -- --warm-up-time 1 --measurement-time 3`
+
+use arcmap_core::atm::{self, AtmParams};
+use arcmap_core::bu::{self, BuParams};
+use arcmap_core::{Arc, ArcOptions, Echo, GridSpec, PlannerKind};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+/// Echoes of room 1 with wall following for `seeds`, concatenated.
+fn echoes(seeds: std::ops::Range<u64>) -> (Vec<Echo>, GridSpec) {
+    let world = match arcmap_sim::world_by_name("room1") {
+        Ok(w) => w,
+        Err(e) => panic!("room1: {e}"),
+    };
+    let spec = match GridSpec::thesis(&world.bounds) {
+        Ok(s) => s,
+        Err(e) => panic!("grid: {e}"),
+    };
+    let mut all = Vec::new();
+    for seed in seeds {
+        match arcmap_sim::simulate(&world, &PlannerKind::WallFollowing, &Default::default(), seed) {
+            Ok(set) => all.extend(set.echoes),
+            Err(e) => panic!("simulate: {e}"),
+        }
+    }
+    (all, spec)
+}
+
+fn arcs_of(echoes: &[Echo]) -> Vec<Arc> {
+    let opts = ArcOptions::default();
+    echoes
+        .iter()
+        .filter_map(|e| Arc::from_echo(e, &opts))
+        .collect()
+}
+
+fn benches(c: &mut Criterion) {
+    let sets = [("room1_wf", echoes(0..1)), ("room1_wf_x10", echoes(0..10))];
+
+    let mut group = c.benchmark_group("atm");
+    for (name, (echoes, spec)) in &sets {
+        let arcs = arcs_of(echoes);
+        group.throughput(Throughput::Elements(arcs.len() as u64));
+        let params = AtmParams::default();
+        group.bench_with_input(BenchmarkId::new("published", name), &arcs, |b, arcs| {
+            b.iter(|| atm::transversal_median(arcs, spec, &params))
+        });
+        let thesis = AtmParams {
+            variant: atm::AtmVariant::ThesisSharedCells,
+            ..AtmParams::default()
+        };
+        group.bench_with_input(BenchmarkId::new("thesis_cells", name), &arcs, |b, arcs| {
+            b.iter(|| atm::transversal_median(arcs, spec, &thesis))
+        });
+    }
+    group.finish();
+
+    let mut group = c.benchmark_group("bu");
+    for (name, (echoes, spec)) in &sets {
+        group.throughput(Throughput::Elements(echoes.len() as u64));
+        let params = BuParams::default();
+        group.bench_with_input(BenchmarkId::new("occupancy", name), echoes, |b, echoes| {
+            b.iter(|| bu::occupancy(echoes, spec, &params))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(atm_bu, benches);
+criterion_main!(atm_bu);

@@ -186,6 +186,14 @@ struct Prepared {
     circle_centre: Point2,
     circle_radius: f64,
     exact_circle: bool,
+    /// Unit direction from the circle's centre to the arc's mid-point, and
+    /// the cosine of the arc's half-span about that centre (widened by a
+    /// margin for ellipses): the cheap span test of the prefilter.
+    mid_dir: Vector2,
+    cos_half_span: f64,
+    /// Sine and cosine of the major axis' direction.
+    axis_sin: f64,
+    axis_cos: f64,
 }
 
 fn valid(arc: &Arc) -> bool {
@@ -233,6 +241,26 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         )
         .unwrap_or((arc.centre, (arc.a + arc.b) / 2.0))
     };
+    let mid = arc.point_at((arc.start + arc.end) / 2.0);
+    let to_mid = mid - circle_centre;
+    let mid_dir = to_mid / to_mid.norm().max(1e-300);
+    let half = if exact_circle {
+        span / 2.0 + 1e-9
+    } else {
+        let e = arc.point_at(arc.start) - circle_centre;
+        let f = arc.point_at(arc.end) - circle_centre;
+        let h = |v: Vector2| {
+            (mid_dir.x * v.y - mid_dir.y * v.x)
+                .atan2(mid_dir.dot(&v))
+                .abs()
+        };
+        h(e).max(h(f)) + SPAN_MARGIN
+    };
+    let cos_half_span = if half >= std::f64::consts::PI {
+        -2.0
+    } else {
+        half.cos()
+    };
     Some(Prepared {
         arc: *arc,
         min,
@@ -240,6 +268,10 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         circle_centre,
         circle_radius,
         exact_circle,
+        mid_dir,
+        cos_half_span,
+        axis_sin: arc.axis.sin(),
+        axis_cos: arc.axis.cos(),
     })
 }
 
@@ -311,68 +343,124 @@ fn in_span(arc: &Arc, t: f64) -> Option<f64> {
     None
 }
 
-/// Newton's method on `A(t1) = B(t2)` from `(t1, t2)`.
-fn refine(a: &Arc, b: &Arc, mut t1: f64, mut t2: f64) -> Option<(f64, f64)> {
-    let scale = a.a.max(b.a);
+/// Point and tangent of a prepared arc at `t`, with one `sin_cos`.
+#[inline]
+fn eval(p: &Prepared, t: f64) -> (Point2, Vector2) {
+    let (s, c) = (t - p.arc.axis).sin_cos();
+    let (su, cu) = (p.axis_sin, p.axis_cos);
+    let (x, y) = (p.arc.a * c, p.arc.b * s);
+    let (tx, ty) = (-p.arc.a * s, p.arc.b * c);
+    (
+        p.arc.centre + Vector2::new(cu * x - su * y, su * x + cu * y),
+        Vector2::new(cu * tx - su * ty, su * tx + cu * ty),
+    )
+}
+
+/// Newton's method on `A(t1) = B(t2)` from `(t1, t2)`; the solution and the
+/// two tangents there.
+fn refine(
+    a: &Prepared,
+    b: &Prepared,
+    mut t1: f64,
+    mut t2: f64,
+) -> Option<(f64, f64, Vector2, Vector2)> {
+    let scale = a.arc.a.max(b.arc.a);
     for _ in 0..12 {
-        let f = a.point_at(t1) - b.point_at(t2);
-        if f.norm() <= 1e-13 * (1.0 + scale) {
-            return Some((t1, t2));
+        let (pa, j1) = eval(a, t1);
+        let (pb, tb) = eval(b, t2);
+        let f = pa - pb;
+        if f.norm() <= 1e-12 * (1.0 + scale) {
+            return Some((t1, t2, j1, tb));
         }
-        let j1 = a.tangent_at(t1);
-        let j2 = -b.tangent_at(t2);
+        let j2 = -tb;
         let det = j1.x * j2.y - j1.y * j2.x;
         if det.abs() < 1e-14 * (1.0 + scale * scale) {
             return None;
         }
         // Solve [j1 j2] (d1, d2) = -f.
-        let d1 = (-f.x * j2.y + f.y * j2.x) / det;
-        let d2 = (-j1.x * f.y + j1.y * f.x) / det;
-        t1 += d1;
-        t2 += d2;
+        t1 += (-f.x * j2.y + f.y * j2.x) / det;
+        t2 += (-j1.x * f.y + j1.y * f.x) / det;
     }
-    let f = a.point_at(t1) - b.point_at(t2);
-    (f.norm() <= 1e-9 * (1.0 + scale)).then_some((t1, t2))
+    None
 }
 
-/// The crossing angle of two arcs at parameters `t1`, `t2`, in
-/// `[0, pi/2]`.
-fn crossing_angle(a: &Arc, t1: f64, b: &Arc, t2: f64) -> f64 {
-    let u = a.tangent_at(t1);
-    let v = b.tangent_at(t2);
+/// Span margin of the prefilter for arcs that are not exact circles,
+/// radians: far more than a stand-in circle's crossing can move.
+const SPAN_MARGIN: f64 = 0.1;
+/// Angle margin of the prefilter for pairs with an ellipse, radians.
+const ANGLE_MARGIN: f64 = 0.05;
+
+/// Cheap test on the stand-in circles' crossing `p`: could it be a
+/// transversal crossing within both spans? Exact for two circles (up to
+/// rounding; the exact tests follow), conservative with margins otherwise.
+fn may_cross(a: &Prepared, b: &Prepared, p: &Point2, tan_min: f64) -> bool {
+    let u = p - a.circle_centre;
+    let v = p - b.circle_centre;
+    if u.dot(&a.mid_dir) < a.cos_half_span * a.circle_radius
+        || v.dot(&b.mid_dir) < b.cos_half_span * b.circle_radius
+    {
+        return false;
+    }
+    // The tangents are normal to the radii: their angle is the radii's.
     let cross = (u.x * v.y - u.y * v.x).abs();
-    let dot = (u.x * v.x + u.y * v.y).abs();
-    cross.atan2(dot)
+    let dot = u.dot(&v).abs();
+    cross >= tan_min * dot
 }
 
 /// The transversal intersections of two prepared arcs, as parameter pairs.
 fn transversal_crossings(a: &Prepared, b: &Prepared, min_angle: f64, out: &mut Vec<(f64, f64)>) {
+    crossings_with(a, b, min_angle, true, out)
+}
+
+fn crossings_with(
+    a: &Prepared,
+    b: &Prepared,
+    min_angle: f64,
+    prefilter: bool,
+    out: &mut Vec<(f64, f64)>,
+) {
     let (pts, n) = circle_circle(
         a.circle_centre,
         a.circle_radius,
         b.circle_centre,
         b.circle_radius,
     );
+    let exact = a.exact_circle && b.exact_circle;
+    let pre_angle = if exact {
+        min_angle - 1e-9
+    } else {
+        min_angle - ANGLE_MARGIN
+    };
+    let tan_min = if pre_angle > 0.0 {
+        pre_angle.tan()
+    } else {
+        0.0
+    };
     for p in &pts[..n] {
-        let (t1, t2) = if a.exact_circle && b.exact_circle {
-            (parameter_of(&a.arc, p), parameter_of(&b.arc, p))
+        if prefilter && !may_cross(a, b, p, tan_min) {
+            continue;
+        }
+        let (t1, t2, angle) = if exact {
+            let u = p - a.circle_centre;
+            let v = p - b.circle_centre;
+            let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+            (parameter_of(&a.arc, p), parameter_of(&b.arc, p), angle)
         } else {
-            match refine(
-                &a.arc,
-                &b.arc,
-                parameter_of(&a.arc, p),
-                parameter_of(&b.arc, p),
-            ) {
-                Some(t) => t,
+            match refine(a, b, parameter_of(&a.arc, p), parameter_of(&b.arc, p)) {
+                Some((t1, t2, u, v)) => {
+                    let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+                    (t1, t2, angle)
+                }
                 None => continue,
             }
         };
+        if angle <= min_angle {
+            continue;
+        }
         let (Some(t1), Some(t2)) = (in_span(&a.arc, t1), in_span(&b.arc, t2)) else {
             continue;
         };
-        if crossing_angle(&a.arc, t1, &b.arc, t2) > min_angle {
-            out.push((t1, t2));
-        }
+        out.push((t1, t2));
     }
 }
 
@@ -790,6 +878,28 @@ mod tests {
             s.sort_by(f64::total_cmp);
             assert_eq!(f, s);
         }
+    }
+
+    #[test]
+    fn prefilter_drops_no_crossing() {
+        let arcs = scatter(400);
+        let prepared: Vec<Prepared> = arcs.iter().filter_map(prepare).collect();
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        let mut kept = 0;
+        for min_deg in [0.0f64, 3.0, 10.0, 30.0] {
+            let min = min_deg.to_radians();
+            for i in 0..prepared.len() {
+                for j in i + 1..prepared.len() {
+                    with.clear();
+                    without.clear();
+                    crossings_with(&prepared[i], &prepared[j], min, true, &mut with);
+                    crossings_with(&prepared[i], &prepared[j], min, false, &mut without);
+                    assert_eq!(with, without, "arcs {i} {j}");
+                    kept += with.len();
+                }
+            }
+        }
+        assert!(kept > 200, "{kept}");
     }
 
     #[test]

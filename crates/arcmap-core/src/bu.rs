@@ -112,6 +112,9 @@ struct Beam {
     /// Radii about the apex that can give a non-zero factor.
     r_lo: f64,
     r_hi: f64,
+    /// The cone's bounding box in x, metres.
+    x_min: f64,
+    x_max: f64,
     /// Rows of the grid it covers (inclusive).
     row0: usize,
     row1: usize,
@@ -178,14 +181,32 @@ fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Opt
         }
         None => (r_lo, r_hi),
     };
-    let y_lo = apex.y - r_hi;
-    let y_hi = apex.y + r_hi;
+    // Bounding box of the cone's sector: the apex, the two edge points at
+    // r_hi, and the extreme points of the circle whose directions lie
+    // inside the cone.
+    let theta0 = echo.half_beamwidth;
+    let mut lo = apex;
+    let mut hi = apex;
+    let mut grow = |angle: f64| {
+        let (s, c) = angle.sin_cos();
+        let p = Point2::new(apex.x + r_hi * c, apex.y + r_hi * s);
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    };
+    grow(echo.bearing - theta0);
+    grow(echo.bearing + theta0);
+    for k in 0..4 {
+        let axis = k as f64 * std::f64::consts::FRAC_PI_2;
+        if crate::geometry::wrap_angle(axis - echo.bearing).abs() < theta0 {
+            grow(axis);
+        }
+    }
     let ext = spec.extent();
-    if y_hi < ext.min.y || y_lo > ext.max.y {
+    if hi.y < ext.min.y || lo.y > ext.max.y || hi.x < ext.min.x || lo.x > ext.max.x {
         return None;
     }
-    let row0 = spec.clamped_cell(&Point2::new(apex.x, y_lo)).1;
-    let row1 = spec.clamped_cell(&Point2::new(apex.x, y_hi)).1;
+    let row0 = spec.clamped_cell(&Point2::new(apex.x, lo.y)).1;
+    let row1 = spec.clamped_cell(&Point2::new(apex.x, hi.y)).1;
     let (sin_b, cos_b) = echo.bearing.sin_cos();
     Some(Beam {
         apex,
@@ -196,6 +217,8 @@ fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Opt
         foci,
         r_lo,
         r_hi,
+        x_min: lo.x,
+        x_max: hi.x,
         row0,
         row1,
     })
@@ -273,8 +296,8 @@ fn update_row(
     let eps = params.range_error;
     let theta0 = beam.half_beamwidth;
     for &(x0, x1) in &spans[..n] {
-        let c0 = to_col(x0).ceil().max(0.0);
-        let c1 = to_col(x1).floor().min(max_col);
+        let c0 = to_col(x0.max(beam.x_min)).ceil().max(0.0);
+        let c1 = to_col(x1.min(beam.x_max)).floor().min(max_col);
         if c1 < c0 {
             continue;
         }
@@ -455,6 +478,43 @@ mod tests {
             ..BuParams::default()
         };
         assert_eq!(occupancy(&[echo], &spec(), &skip).count_occupied(), 0);
+    }
+
+    #[test]
+    fn cone_and_annulus_culling_miss_nothing() {
+        // Brute force: every cell against every beam, same formulas.
+        let echoes: Vec<Echo> = (0..24)
+            .map(|k| {
+                mono(
+                    (0.05 * (k % 5) as f64, -0.3),
+                    (k * 15) as f64,
+                    0.4 + 0.03 * k as f64,
+                )
+            })
+            .collect();
+        let sp = GridSpec::new(Point2::new(-1.5, -1.5), 0.01, 300, 300).unwrap();
+        let params = BuParams::default();
+        let fast = occupancy(&echoes, &sp, &params);
+        let mut slow = vec![0.0f64; sp.len()];
+        for e in &echoes {
+            let (sb, cb) = e.bearing.sin_cos();
+            for row in 0..sp.height {
+                for col in 0..sp.width {
+                    let c = sp.cell_centre(col, row);
+                    let (dx, dy) = (c.x - e.transmitter.x, c.y - e.transmitter.y);
+                    let theta = (cb * dy - sb * dx).atan2(dx * cb + dy * sb);
+                    let u = ((dx * dx + dy * dy).sqrt() - e.range()) / params.range_error;
+                    if theta.abs() < e.half_beamwidth && u.abs() < 1.0 {
+                        let q = (1.0 - u * u) * (1.0 - (theta / e.half_beamwidth).powi(2));
+                        let p = &mut slow[sp.index(col, row)];
+                        *p = *p + q - *p * q;
+                    }
+                }
+            }
+        }
+        let slow: Vec<f32> = slow.into_iter().map(|v| v as f32).collect();
+        assert!(fast.count_occupied() > 1000);
+        assert_eq!(fast.values, slow);
     }
 
     #[test]
