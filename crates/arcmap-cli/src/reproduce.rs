@@ -16,12 +16,15 @@
 //!   arc map and the five maps, labelled (seed 0; see [`crate::sheet`]).
 //!
 //! Each scenario's poses are planned once (the planners are deterministic)
-//! and simulated once per seed. The runs (scenario x seed) go in parallel
-//! with rayon and are collected in order, so every number but CPU time is
-//! identical whatever the thread count. CPU time is each processor's own
-//! measured time (`process::run`'s `cpu`), taken while other runs share the
-//! machine; it is a wall-clock figure of one processor on a busy machine,
-//! comparable between methods, not a benchmark (see the criterion benches).
+//! and simulated once per seed. The runs (scenario x seed) are simulated,
+//! prepared, scored and drawn in parallel with rayon, in batches, and
+//! collected in order, so every number but CPU time is identical whatever
+//! the thread count. The processors themselves run one run at a time, so
+//! that each processor's CPU time (`process::run`'s `cpu`, the code between
+//! the thesis's `tic` and `toc`) is measured with the machine to itself
+//! (but for other programs); it is the wall-clock time of the fastest of
+//! three calls, comparable between methods, not a benchmark (see the
+//! criterion benches).
 //!
 //! Progress goes to stderr as one rewritten line when stderr is a terminal,
 //! and nothing is written there otherwise.
@@ -113,13 +116,15 @@ fn method_of(name: &str) -> anyhow::Result<Method> {
         .with_context(|| format!("no method {name}"))
 }
 
-/// Simulates and processes one run.
-fn run_one(
-    def: &ScenarioDef,
-    index: usize,
-    seed: u64,
-    sensor: &SensorParams,
-) -> anyhow::Result<Run> {
+/// A run simulated and prepared, waiting for its processors.
+struct Staged {
+    set: EchoSet,
+    params: Params,
+    prepared: process::Prepared,
+}
+
+/// Simulates one run and draws its arc map (the untimed stage).
+fn stage(def: &ScenarioDef, seed: u64, sensor: &SensorParams) -> anyhow::Result<Staged> {
     let set: EchoSet =
         arcmap_sim::simulate_poses(&def.world, def.planner, sensor, seed, def.poses.clone())?;
     let params = Params::for_scenario(&set.scenario);
@@ -127,10 +132,47 @@ fn run_one(
     // of padding round the world.
     let spec = GridSpec::thesis(&def.world.bounds)?;
     let prepared = process::prepare(&set, spec, &params)?;
+    Ok(Staged {
+        set,
+        params,
+        prepared,
+    })
+}
+
+/// Timed calls per processor; the fastest is reported.
+const TIMINGS: usize = 3;
+
+/// Runs the five processors of one staged run, one after the other (the
+/// timed stage). Each is called [`TIMINGS`] times and its CPU time is the
+/// fastest call's, which filters out interruptions by other programs on
+/// the machine; the map is the first call's (the calls are deterministic).
+fn process_all(staged: &Staged) -> anyhow::Result<Vec<process::Outcome>> {
+    METHODS
+        .iter()
+        .map(|name| {
+            let method = method_of(name)?;
+            let mut outcome = process::run(method, &staged.prepared, &staged.params)?;
+            for _ in 1..TIMINGS {
+                let again = process::run(method, &staged.prepared, &staged.params)?;
+                outcome.cpu = outcome.cpu.min(again.cpu);
+            }
+            Ok(outcome)
+        })
+        .collect()
+}
+
+/// Scores one run's maps and, for seed 0, draws its sheet.
+fn finish(
+    def: &ScenarioDef,
+    index: usize,
+    seed: u64,
+    staged: &Staged,
+    outcomes: Vec<process::Outcome>,
+) -> anyhow::Result<Run> {
+    let (set, prepared) = (&staged.set, &staged.prepared);
     let mut methods = Vec::with_capacity(METHODS.len());
     let mut maps = Vec::with_capacity(METHODS.len());
-    for name in METHODS {
-        let outcome = process::run(method_of(name)?, &prepared, &params)?;
+    for outcome in outcomes {
         let measures = metrics::evaluate(&outcome.map, &def.world);
         let mut json = match serde_json::to_value(&measures)? {
             Value::Object(m) => m,
@@ -505,6 +547,10 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs per batch: staged runs hold their arc maps and DM sub-maps (a few
+/// MB each), so memory stays bounded whatever `--seeds`.
+const BATCH: usize = 8;
+
 /// Runs `arcmap reproduce`.
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     check_out(&args.out)?;
@@ -532,15 +578,34 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         }
     };
     show(0);
-    let runs: Vec<Run> = jobs
-        .par_iter()
-        .map(|&(s, seed)| {
-            let r = run_one(&defs[s], s, seed, &sensor)
-                .with_context(|| format!("scenario {} seed {seed}", defs[s].name));
-            show(done.fetch_add(1, Ordering::Relaxed) + 1);
-            r
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let context = |&(s, seed): &(usize, u64)| format!("scenario {} seed {seed}", defs[s].name);
+    let mut runs: Vec<Run> = Vec::with_capacity(total);
+    for batch in jobs.chunks(BATCH) {
+        // Simulate and draw the arc maps in parallel ...
+        let staged: Vec<Staged> = batch
+            .par_iter()
+            .map(|job| stage(&defs[job.0], job.1, &sensor).with_context(|| context(job)))
+            .collect::<anyhow::Result<_>>()?;
+        // ... time the processors one run at a time, so that each has the
+        // machine (and its own rayon parallelism) to itself ...
+        let outcomes: Vec<Vec<process::Outcome>> = batch
+            .iter()
+            .zip(&staged)
+            .map(|(job, st)| process_all(st).with_context(|| context(job)))
+            .collect::<anyhow::Result<_>>()?;
+        // ... and score and draw in parallel again.
+        let finished: Vec<Run> = batch
+            .par_iter()
+            .zip(staged.par_iter())
+            .zip(outcomes.into_par_iter())
+            .map(|((job, st), out)| {
+                let r = finish(&defs[job.0], job.0, job.1, st, out).with_context(|| context(job));
+                show(done.fetch_add(1, Ordering::Relaxed) + 1);
+                r
+            })
+            .collect::<anyhow::Result<_>>()?;
+        runs.extend(finished);
+    }
     if progress {
         eprintln!();
     }
