@@ -181,91 +181,131 @@ impl Default for DmParams {
 /// ```
 pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Map {
     let spec = sub.spec;
-    let mut map = Map::empty(spec);
-    match params.mode {
-        DmMode::Cartesian => {
-            for (doi, grid) in &sub.grids {
+    let kept: Vec<Vec<u32>> = match params.mode {
+        // All sub-maps in one parallel region (each also splits its lines
+        // into tasks); marks are then set in sub-map order.
+        DmMode::Cartesian => sub
+            .grids
+            .par_iter()
+            .map(|(doi, grid)| {
                 if grid.spec.width != spec.width || grid.spec.height != spec.height {
-                    continue; // not on the common layout: nothing to superpose
+                    return Vec::new(); // not on the common layout
                 }
                 match doi {
-                    Doi::Rows => mark(&mut map.values, &row_maxima(grid)),
-                    Doi::Cols => mark(&mut map.values, &col_maxima(grid)),
+                    Doi::Rows => row_maxima(grid),
+                    Doi::Cols => col_maxima(grid),
+                }
+            })
+            .collect(),
+        DmMode::Radial { centre } => match sub.grids.as_slice() {
+            [(_, only)] => vec![radial_maxima(only, &centre)],
+            grids => {
+                let mut total = match VoteGrid::new(spec) {
+                    Ok(g) => g,
+                    Err(_) => return Map::empty(spec),
+                };
+                for (_, g) in grids {
+                    if g.votes.len() == total.votes.len() {
+                        for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
+                            *t = t.saturating_add(v);
+                        }
+                    }
+                }
+                vec![radial_maxima(&total, &centre)]
+            }
+        },
+    };
+    if params.post_passes == 0 {
+        let mut map = Map::empty(spec);
+        for cells in &kept {
+            for &c in cells {
+                if c != NONE {
+                    map.values[c as usize] = 1.0;
                 }
             }
         }
-        DmMode::Radial { centre } => {
-            let kept = match sub.grids.as_slice() {
-                [(_, only)] => radial_maxima(only, &centre),
-                grids => {
-                    let mut total = match VoteGrid::new(spec) {
-                        Ok(g) => g,
-                        Err(_) => return map,
-                    };
-                    for (_, g) in grids {
-                        if g.votes.len() == total.votes.len() {
-                            for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
-                                *t = t.saturating_add(v);
-                            }
-                        }
-                    }
-                    radial_maxima(&total, &centre)
-                }
-            };
-            mark(&mut map.values, &kept);
+        return map;
+    }
+    // Post passes on the picture, built straight from the kept cells (no
+    // intermediate map to read back).
+    let mut img = BitImage::new(spec.width, spec.height);
+    for cells in &kept {
+        for &c in cells {
+            if c != NONE {
+                let (col, row) = (c as usize % spec.width, c as usize / spec.width);
+                img.set(spec.height - 1 - row, col, true);
+            }
         }
     }
-    if params.post_passes > 0 {
-        let mut img = BitImage::from_map(&map);
-        for _ in 0..params.post_passes {
-            img = img.bridge().dilate();
-        }
-        map = img.to_map(spec);
+    for _ in 0..params.post_passes {
+        img = img.bridge().dilate();
     }
-    map
-}
-
-/// Sets the listed cells (`NONE` entries skipped) to 1.
-fn mark(values: &mut [f32], cells: &[u32]) {
-    for &c in cells {
-        if c != NONE {
-            values[c as usize] = 1.0;
-        }
-    }
+    img.to_map(spec)
 }
 
 /// "No cell": the scan line had no votes.
 const NONE: u32 = u32::MAX;
 
-/// Per grid row, the index of its first (leftmost) maximum, or [`NONE`]
+/// Cells per chunk of the sparse scans: chunks without votes (most of an
+/// arc map) are skipped after one vectorised test.
+const CHUNK: usize = 128;
+
+/// Rows per parallel task of [`row_maxima`].
+const ROWS_PER_TASK: usize = 64;
+
+/// Columns per parallel task of [`col_maxima`].
+const BAND: usize = 256;
+
+/// The first maximum of a scan line in index order, or `None` for a line
+/// without votes. Per chunk, a vectorised maximum; only a chunk whose
+/// maximum beats the best so far is searched for its first position, so
+/// the earlier cell wins every tie.
+fn first_max(line: &[u16]) -> Option<usize> {
+    let mut best = 0u16;
+    let mut arg = 0usize;
+    for (k, chunk) in line.chunks(CHUNK).enumerate() {
+        if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
+            continue; // no votes (a cheaper test than the maximum)
+        }
+        let m = chunk.iter().copied().fold(0u16, u16::max);
+        if m > best {
+            best = m;
+            arg = k * CHUNK + chunk.iter().position(|&v| v == m).unwrap_or(0);
+        }
+    }
+    (best > 0).then_some(arg)
+}
+
+/// Per grid row, the index of its first (leftmost) maximum, or `u32::MAX`
 /// for a row without votes.
 pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
     let w = grid.spec.width;
+    if w == 0 {
+        return Vec::new();
+    }
     grid.votes
-        .par_chunks(w)
-        .with_min_len(16)
+        .par_chunks(w * ROWS_PER_TASK)
         .enumerate()
-        .map(|(r, row)| {
-            // A vectorised max, then the first position holding it.
-            let max = row.iter().copied().max().unwrap_or(0);
-            if max == 0 {
-                return NONE;
-            }
-            let c = row.iter().position(|&v| v == max).unwrap_or(0);
-            (r * w + c) as u32
+        .flat_map_iter(|(t, rows)| {
+            rows.chunks(w)
+                .enumerate()
+                .map(move |(i, row)| match first_max(row) {
+                    Some(c) => ((t * ROWS_PER_TASK + i) * w + c) as u32,
+                    None => NONE,
+                })
         })
         .collect()
 }
 
 /// Per grid column, the index of its first maximum from the TOP of the
-/// picture (highest row index first), or [`NONE`] for a column without
+/// picture (highest row index first), or `u32::MAX` for a column without
 /// votes.
 pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
     let (w, h) = (grid.spec.width, grid.spec.height);
     // Bands of columns: each task keeps a running maximum and its row for
     // its columns and walks the rows from the top down, so every access is
-    // along a row and strict `>` keeps the first (topmost) maximum.
-    const BAND: usize = 256;
+    // along a row; strict `>` keeps the first (topmost) maximum, and chunks
+    // without votes are skipped.
     let mut out = vec![NONE; w];
     out.par_chunks_mut(BAND).enumerate().for_each(|(b, dst)| {
         let c0 = b * BAND;
@@ -274,11 +314,18 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
         let mut arg = [0u32; BAND];
         for r in (0..h).rev() {
             let row = &grid.votes[r * w + c0..r * w + c0 + n];
-            let rr = r as u32;
-            for ((&v, bst), a) in row.iter().zip(&mut best[..n]).zip(&mut arg[..n]) {
-                let better = v > *bst;
-                *a = if better { rr } else { *a };
-                *bst = if better { v } else { *bst };
+            for (k, chunk) in row.chunks(CHUNK).enumerate() {
+                if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
+                    continue;
+                }
+                let best = &mut best[k * CHUNK..k * CHUNK + chunk.len()];
+                let arg = &mut arg[k * CHUNK..k * CHUNK + chunk.len()];
+                for ((&v, b), a) in chunk.iter().zip(best.iter_mut()).zip(arg.iter_mut()) {
+                    if v > *b {
+                        *b = v;
+                        *a = r as u32;
+                    }
+                }
             }
         }
         for (i, o) in dst.iter_mut().enumerate() {
@@ -387,10 +434,14 @@ mod tests {
 
     #[test]
     fn at_most_one_cell_per_line_and_ties_as_documented() {
-        let g = random_grid(37, 23, 5);
-        for doi in [Doi::Rows, Doi::Cols] {
+        for (w, h, doi) in [
+            (37, 23, Doi::Rows),
+            (37, 23, Doi::Cols),
+            (300, 150, Doi::Rows),
+            (300, 150, Doi::Cols),
+        ] {
+            let g = random_grid(w, h, 5 + w as u64);
             let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default());
-            let (w, h) = (37, 23);
             match doi {
                 Doi::Rows => {
                     for r in 0..h {

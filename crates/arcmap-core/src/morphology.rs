@@ -41,9 +41,10 @@
 //! # Speed
 //! Pictures are processed as rows of 64-pixel words ([`BitImage`]); every
 //! rule above is a handful of bitwise operations on the eight shifted
-//! neighbour words, so 64 pixels are decided at once, rows run in parallel
-//! with rayon, and all-zero words are skipped. The result does not depend on
-//! the number of threads: each pass reads only the previous picture.
+//! neighbour words, so 64 pixels are decided at once and all-zero words are
+//! skipped; rows run in parallel with rayon on pictures of at least
+//! [`PARALLEL_WORDS`] words. The result does not depend on the number of
+//! threads: each pass reads only the previous picture.
 
 use crate::grid::{GridSpec, VoteGrid};
 use crate::map::Map;
@@ -227,15 +228,16 @@ impl BitImage {
         let (w, h) = (votes.spec.width, votes.spec.height);
         let mut out = BitImage::new(w, h);
         let wpr = out.words_per_row;
-        out.words
-            .par_chunks_mut(wpr)
-            .enumerate()
-            .for_each(|(r, dst)| {
-                let row = &votes.votes[(h - 1 - r) * w..(h - r) * w];
-                for (word, chunk) in dst.iter_mut().zip(row.chunks(64)) {
+        let parallel = out.words.len() >= PARALLEL_WORDS;
+        for_each_row(&mut out.words, wpr, parallel, |r, dst| {
+            let row = &votes.votes[(h - 1 - r) * w..(h - r) * w];
+            for (word, chunk) in dst.iter_mut().zip(row.chunks(64)) {
+                // Arc maps are sparse: test a whole chunk first (vectorised).
+                if chunk.iter().fold(0u16, |a, &v| a | v) != 0 {
                     *word = pack(chunk.iter().map(|&v| v > 0));
                 }
-            });
+            }
+        });
         out
     }
 
@@ -244,15 +246,16 @@ impl BitImage {
         let (w, h) = (map.spec.width, map.spec.height);
         let mut out = BitImage::new(w, h);
         let wpr = out.words_per_row;
-        out.words
-            .par_chunks_mut(wpr)
-            .enumerate()
-            .for_each(|(r, dst)| {
-                let row = &map.values[(h - 1 - r) * w..(h - r) * w];
-                for (word, chunk) in dst.iter_mut().zip(row.chunks(64)) {
+        let parallel = out.words.len() >= PARALLEL_WORDS;
+        for_each_row(&mut out.words, wpr, parallel, |r, dst| {
+            let row = &map.values[(h - 1 - r) * w..(h - r) * w];
+            for (word, chunk) in dst.iter_mut().zip(row.chunks(64)) {
+                // All bits zero means no value above 0 (vectorised test).
+                if chunk.iter().fold(0u32, |a, &v| a | v.to_bits()) != 0 {
                     *word = pack(chunk.iter().map(|&v| v > 0.0));
                 }
-            });
+            }
+        });
         out
     }
 
@@ -277,19 +280,25 @@ impl BitImage {
         let mut values = vec![0.0f32; spec.len()];
         let w = self.width.min(spec.width);
         let h = self.height.min(spec.height);
-        values
-            .par_chunks_mut(spec.width)
-            .enumerate()
-            .for_each(|(grid_row, dst)| {
-                let r = spec.height - 1 - grid_row; // picture row
-                if r >= h {
-                    return;
+        let parallel = self.words.len() >= PARALLEL_WORDS;
+        for_each_row(&mut values, spec.width, parallel, |grid_row, dst| {
+            let r = spec.height - 1 - grid_row; // picture row
+            if r >= h {
+                return;
+            }
+            let src = &self.words[r * self.words_per_row..(r + 1) * self.words_per_row];
+            // Only set bits are visited: the map starts at zero.
+            for (k, &word) in src.iter().enumerate() {
+                let mut bits = word;
+                while bits != 0 {
+                    let c = k * 64 + bits.trailing_zeros() as usize;
+                    if c < w {
+                        dst[c] = 1.0;
+                    }
+                    bits &= bits - 1;
                 }
-                let src = &self.words[r * self.words_per_row..(r + 1) * self.words_per_row];
-                for (c, o) in dst[..w].iter_mut().enumerate() {
-                    *o = (src[c / 64] >> (c % 64) & 1) as f32;
-                }
-            });
+            }
+        });
         Map { spec, values }
     }
 
@@ -331,35 +340,55 @@ impl BitImage {
         &self.words[r * self.words_per_row..(r + 1) * self.words_per_row]
     }
 
-    /// Applies `f(up, mid, down, out)` to every row in parallel, rows outside
-    /// the picture being zero, into a new picture; the last-word mask is
-    /// applied afterwards. Returns the new picture and whether `f` reported
-    /// any change.
-    fn map_rows<F>(&self, f: F) -> (BitImage, bool)
+    /// Applies `f(up, mid, down, out)` to every row into `out` (resized to
+    /// this picture), rows outside the picture being zero; the last-word
+    /// mask is applied afterwards. Rows run in parallel on large pictures.
+    /// Returns whether `f` reported any change.
+    fn map_rows_into<F>(&self, out: &mut BitImage, f: F) -> bool
     where
         F: Fn(&[u64], &[u64], &[u64], &mut [u64]) -> bool + Sync,
     {
-        let mut out = BitImage::new(self.width, self.height);
+        out.width = self.width;
+        out.height = self.height;
+        out.words_per_row = self.words_per_row;
+        out.words.resize(self.words.len(), 0);
         if self.words_per_row == 0 || self.height == 0 {
-            return (out, false);
+            return false;
         }
         let zeros = vec![0u64; self.words_per_row];
         let mask = self.last_mask();
         let wpr = self.words_per_row;
         let h = self.height;
-        let changed = out
-            .words
-            .par_chunks_mut(wpr)
-            .with_min_len(8)
-            .enumerate()
-            .map(|(r, dst)| {
-                let up = if r > 0 { self.row(r - 1) } else { &zeros };
-                let down = if r + 1 < h { self.row(r + 1) } else { &zeros };
-                let ch = f(up, self.row(r), down, dst);
-                dst[wpr - 1] &= mask;
-                ch
-            })
-            .reduce(|| false, |a, b| a || b);
+        let row_fn = |r: usize, dst: &mut [u64]| {
+            let up = if r > 0 { self.row(r - 1) } else { &zeros };
+            let down = if r + 1 < h { self.row(r + 1) } else { &zeros };
+            let ch = f(up, self.row(r), down, dst);
+            dst[wpr - 1] &= mask;
+            ch
+        };
+        if self.words.len() >= PARALLEL_WORDS {
+            out.words
+                .par_chunks_mut(wpr)
+                .with_min_len(8)
+                .enumerate()
+                .map(|(r, dst)| row_fn(r, dst))
+                .reduce(|| false, |a, b| a || b)
+        } else {
+            let mut changed = false;
+            for (r, dst) in out.words.chunks_mut(wpr).enumerate() {
+                changed |= row_fn(r, dst);
+            }
+            changed
+        }
+    }
+
+    /// [`BitImage::map_rows_into`] a new picture.
+    fn map_rows<F>(&self, f: F) -> (BitImage, bool)
+    where
+        F: Fn(&[u64], &[u64], &[u64], &mut [u64]) -> bool + Sync,
+    {
+        let mut out = BitImage::new(0, 0);
+        let changed = self.map_rows_into(&mut out, f);
         (out, changed)
     }
 
@@ -404,17 +433,23 @@ impl BitImage {
         self.map_rows(|up, mid, down, out| {
             for (k, o) in out.iter_mut().enumerate() {
                 let n = Neighbours::at(up, mid, down, k);
-                *o = mid[k] | bridge_word(&n);
+                let any = n.e | n.ne | n.n | n.nw | n.w | n.sw | n.s | n.se;
+                // A 0 pixel with no neighbours stays 0: skip the rules.
+                *o = if any == 0 {
+                    mid[k]
+                } else {
+                    mid[k] | bridge_word(&n)
+                };
             }
             false
         })
         .0
     }
 
-    /// One thinning subiteration; returns the result and whether a pixel
-    /// was deleted.
-    fn thin_subiteration(&self, second: bool) -> (BitImage, bool) {
-        self.map_rows(|up, mid, down, out| {
+    /// One thinning subiteration into `out`; returns whether a pixel was
+    /// deleted.
+    fn thin_subiteration(&self, second: bool, out: &mut BitImage) -> bool {
+        self.map_rows_into(out, |up, mid, down, out| {
             let mut changed = false;
             for (k, o) in out.iter_mut().enumerate() {
                 let m = mid[k];
@@ -436,17 +471,43 @@ impl BitImage {
     /// an iteration deletes nothing.
     pub fn thin(&self, max_iterations: Option<u32>) -> BitImage {
         let mut img = self.clone();
+        let mut half = BitImage::new(0, 0); // reused between subiterations
         let mut done = 0u32;
         while max_iterations.is_none_or(|n| done < n) {
-            let (a, ch1) = img.thin_subiteration(false);
-            let (b, ch2) = a.thin_subiteration(true);
-            img = b;
+            let ch1 = img.thin_subiteration(false, &mut half);
+            let ch2 = half.thin_subiteration(true, &mut img);
             done += 1;
             if !(ch1 || ch2) {
                 break;
             }
         }
         img
+    }
+}
+
+/// Pictures of at least this many words (2^15 words, 2 Mpixel) are
+/// processed with rows in parallel; smaller ones (the thesis's rooms: about
+/// 10 000 words) take tens of microseconds per pass, less than waking the
+/// thread pool costs on a busy machine.
+pub const PARALLEL_WORDS: usize = 1 << 15;
+
+/// Runs `f(row_index, row)` over the rows of `data`, in parallel or not.
+fn for_each_row<T: Send, F>(data: &mut [T], row_len: usize, parallel: bool, f: F)
+where
+    F: Fn(usize, &mut [T]) + Sync,
+{
+    if row_len == 0 {
+        return;
+    }
+    if parallel {
+        data.par_chunks_mut(row_len)
+            .with_min_len(8)
+            .enumerate()
+            .for_each(|(r, row)| f(r, row));
+    } else {
+        for (r, row) in data.chunks_mut(row_len).enumerate() {
+            f(r, row);
+        }
     }
 }
 
@@ -929,6 +990,24 @@ mod tests {
         assert_eq!(BinaryImage::from_votes(&votes), img);
         assert_eq!(BitImage::from_votes(&votes).to_binary(), img);
         assert_eq!(dilate_map(&map).count_occupied(), 6);
+    }
+
+    #[test]
+    fn large_pictures_take_the_parallel_path_with_the_same_results() {
+        let (w, h) = (2100, 1000);
+        let img = random(w, h, 0.5, 1234);
+        let bits = BitImage::from_binary(&img);
+        assert!(bits.words.len() >= PARALLEL_WORDS);
+        assert_eq!(thin(&img, Some(2)), reference_thin(&img, Some(2)));
+        // A single pixel dilates to a 3 x 3 block on the parallel path too.
+        let mut one = BitImage::new(w, h);
+        one.set(500, 1000, true);
+        let d = one.dilate();
+        assert_eq!(d.count_ones(), 9);
+        assert!(d.get(499, 999) && d.get(501, 1001));
+        let map_spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap();
+        let m = d.to_map(map_spec);
+        assert_eq!(BitImage::from_map(&m), d);
     }
 
     #[test]
