@@ -630,3 +630,43 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     )?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stat_is_mean_and_sample_standard_deviation() {
+        let s = Stat::of(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!(s.mean, 2.5);
+        assert!((s.std - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(s.n, 4);
+        assert_eq!(Stat::of(&[7.0]).unwrap().std, 0.0);
+        assert!(Stat::of(&[]).is_none());
+    }
+
+    #[test]
+    fn thesis_numbers_print_as_in_the_thesis() {
+        assert_eq!(thesis_number(32.0), "32.0");
+        assert_eq!(thesis_number(0.67), "0.67");
+        assert_eq!(thesis_number(3850.8), "3850.8");
+    }
+
+    #[test]
+    fn every_table_name_is_a_process_method() {
+        for m in METHODS {
+            assert_eq!(method_of(m).unwrap().name(), m.to_ascii_lowercase());
+        }
+    }
+
+    #[test]
+    fn out_parent_must_exist() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(check_out(&dir.path().join("new")).is_ok());
+        let e = check_out(&dir.path().join("a").join("b")).unwrap_err();
+        assert!(e.to_string().contains("does not exist"));
+        let file = dir.path().join("f");
+        std::fs::write(&file, b"x").unwrap();
+        assert!(check_out(&file).is_err());
+    }
+}
