@@ -2,9 +2,9 @@
 //! measurement positions, the arc map and the five processed maps, labelled,
 //! on one PNG.
 //!
-//! Layout: two rows of four panels, each cropped to the world's bounds plus
-//! [`MARGIN`] (the processors' grids are padded by 2.5 m, which would make
-//! the sheets mostly white):
+//! Layout: two rows of four panels, each cropped to the box around the
+//! world's surfaces and the pair positions plus [`MARGIN`] (the processors'
+//! grids are padded by 2.5 m, which would make the sheets mostly white):
 //!
 //! ```text
 //! | world + positions | arc map | BU | MP |
@@ -12,13 +12,13 @@
 //! ```
 //!
 //! The world panel draws the true walls in light blue with the pair
-//! positions as red crosses and a 12 cm red tick along each line of sight; the arc map is `picture::votes_view` (darker =
+//! positions as red crosses and a 12 cm red arrow along each line of sight; the arc map is `picture::votes_view` (darker =
 //! more votes); each processed map is `picture::overlay_picture` over the
 //! true walls, so misplaced cells stand out. Labels use the 8x8 bitmap font
 //! of the `font8x8` crate drawn at twice its size.
 
 use crate::picture;
-use arcmap_core::{GridSpec, Map, PairPose, Point2, VoteGrid, World};
+use arcmap_core::{Aabb, GridSpec, Map, PairPose, Point2, VoteGrid, World};
 use image::{imageops, Rgb, RgbImage};
 
 /// Margin kept around the world's bounds in each panel, metres.
@@ -47,14 +47,36 @@ pub struct SheetInput<'a> {
     pub notes: Vec<String>,
 }
 
-/// The cell rectangle (picture coordinates x, y, w, h) of `bounds` plus the
-/// margin on `spec`, clamped to the grid.
-fn crop_rect(spec: &GridSpec, world: &World) -> (u32, u32, u32, u32) {
-    let b = world.bounds;
-    let lo = Point2::new(b.min.x - MARGIN, b.min.y - MARGIN);
-    let hi = Point2::new(b.max.x + MARGIN, b.max.y + MARGIN);
-    let (c0, r0) = spec.clamped_cell(&lo);
-    let (c1, r1) = spec.clamped_cell(&hi);
+/// The region a sheet shows: the box around the world's surfaces, solid
+/// walls and pair positions (for a room, its bounds; for the examples, the
+/// part of the 8 x 6 m frame where something is), plus [`MARGIN`].
+fn region(world: &World, poses: &[PairPose]) -> Aabb {
+    let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let points = world
+        .segments
+        .iter()
+        .flat_map(|s| [s.a, s.b])
+        .chain(world.solids.iter().flat_map(|b| [b.min, b.max]))
+        .chain(poses.iter().map(|p| p.position));
+    for p in points {
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    if !(lo.x.is_finite() && hi.x.is_finite()) {
+        return world.bounds;
+    }
+    Aabb {
+        min: Point2::new(lo.x - MARGIN, lo.y - MARGIN),
+        max: Point2::new(hi.x + MARGIN, hi.y + MARGIN),
+    }
+}
+
+/// The cell rectangle (picture coordinates x, y, w, h) of `area` on `spec`,
+/// clamped to the grid.
+fn crop_rect(spec: &GridSpec, area: &Aabb) -> (u32, u32, u32, u32) {
+    let (c0, r0) = spec.clamped_cell(&area.min);
+    let (c1, r1) = spec.clamped_cell(&area.max);
     let top = spec.height - 1 - r1;
     let bottom = spec.height - 1 - r0;
     (
@@ -103,27 +125,41 @@ fn draw_text_scaled(img: &mut RgbImage, x: u32, y: u32, text: &str, colour: [u8;
 /// Length of the line-of-sight ticks drawn from each pair position, metres.
 const LOS_TICK: f64 = 0.12;
 
-/// Draws each pose's line of sight as a short red tick on a panel cropped
-/// at `origin` (picture pixels) from a picture of `spec`.
+/// Draws each pose's line of sight as a short red arrow from the pair's
+/// position, on a panel cropped at `origin` (picture pixels) from a
+/// picture of `spec`.
 fn draw_lines_of_sight(
     img: &mut RgbImage,
     spec: &GridSpec,
     origin: (u32, u32),
     poses: &[PairPose],
 ) {
-    let steps = (LOS_TICK / (spec.resolution * 0.5)).ceil() as usize;
-    for p in poses {
-        let dir = arcmap_core::Vector2::new(p.bearing.cos(), p.bearing.sin());
-        for k in 0..=steps {
-            let q = p.position + dir * (LOS_TICK * k as f64 / steps as f64);
-            let Some((col, row)) = spec.cell_of(&q) else {
-                continue;
-            };
+    let mut plot = |q: Point2| {
+        if let Some((col, row)) = spec.cell_of(&q) {
             let y = (spec.height - 1 - row) as i64 - i64::from(origin.1);
             let x = col as i64 - i64::from(origin.0);
             if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
                 img.put_pixel(x as u32, y as u32, Rgb(picture::POSE_COLOUR));
             }
+        }
+    };
+    let half_cell = spec.resolution * 0.5;
+    let mut line = |from: Point2, to: Point2| {
+        let steps = ((to - from).norm() / half_cell).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            plot(from + (to - from) * (k as f64 / steps as f64));
+        }
+    };
+    for p in poses {
+        let along = |a: f64, len: f64| arcmap_core::Vector2::new(a.cos(), a.sin()) * len;
+        let tip = p.position + along(p.bearing, LOS_TICK);
+        line(p.position, tip);
+        // The arrow head: two barbs back from the tip.
+        for barb in [150f64, -150.0] {
+            line(
+                tip,
+                tip + along(p.bearing + barb.to_radians(), LOS_TICK * 0.35),
+            );
         }
     }
 }
@@ -131,7 +167,7 @@ fn draw_lines_of_sight(
 /// Renders the sheet (see the module docs).
 pub fn render(input: &SheetInput<'_>) -> RgbImage {
     let spec = input.votes.spec;
-    let (x0, y0, w, h) = crop_rect(&spec, input.world);
+    let (x0, y0, w, h) = crop_rect(&spec, &region(input.world, input.poses));
     let truth = input.world.truth_raster(&spec);
     let crop = |img: &RgbImage| imageops::crop_imm(img, x0, y0, w, h).to_image();
     let mut panels: Vec<(String, RgbImage)> = Vec::with_capacity(8);
