@@ -65,8 +65,9 @@ fn cases() -> Vec<Case> {
                 Err(e) => panic!("sub-maps: {e}"),
             };
             eprintln!(
-                "{name}: {} echoes, grid {} x {}, {} cells voted, max vote {}",
+                "{name}: {} echoes, {} votes, grid {} x {}, {} cells voted, max vote {}",
                 echoes.len(),
+                votes.votes.iter().map(|&v| v as u64).sum::<u64>(),
                 spec.width,
                 spec.height,
                 votes.count_nonzero(),

@@ -250,8 +250,11 @@ const NONE: u32 = u32::MAX;
 /// arc map) are skipped after one vectorised test.
 const CHUNK: usize = 128;
 
-/// Rows per parallel task of [`row_maxima`].
-const ROWS_PER_TASK: usize = 64;
+/// Cells per parallel task of the scans, at least: below this a task costs
+/// more to hand to another thread than to scan (about 100 us on this
+/// machine's 2 cores). The room grid's sub-maps (610 000 cells) make two
+/// tasks each.
+const CELLS_PER_TASK: usize = 1 << 18;
 
 /// Columns per parallel task of [`col_maxima`].
 const BAND: usize = 256;
@@ -283,14 +286,15 @@ pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
     if w == 0 {
         return Vec::new();
     }
+    let rows_per_task = CELLS_PER_TASK.div_ceil(w).max(1);
     grid.votes
-        .par_chunks(w * ROWS_PER_TASK)
+        .par_chunks(w * rows_per_task)
         .enumerate()
         .flat_map_iter(|(t, rows)| {
             rows.chunks(w)
                 .enumerate()
                 .map(move |(i, row)| match first_max(row) {
-                    Some(c) => ((t * ROWS_PER_TASK + i) * w + c) as u32,
+                    Some(c) => ((t * rows_per_task + i) * w + c) as u32,
                     None => NONE,
                 })
         })
@@ -307,33 +311,37 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
     // along a row; strict `>` keeps the first (topmost) maximum, and chunks
     // without votes are skipped.
     let mut out = vec![NONE; w];
-    out.par_chunks_mut(BAND).enumerate().for_each(|(b, dst)| {
-        let c0 = b * BAND;
-        let n = dst.len();
-        let mut best = [0u16; BAND];
-        let mut arg = [0u32; BAND];
-        for r in (0..h).rev() {
-            let row = &grid.votes[r * w + c0..r * w + c0 + n];
-            for (k, chunk) in row.chunks(CHUNK).enumerate() {
-                if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
-                    continue;
-                }
-                let best = &mut best[k * CHUNK..k * CHUNK + chunk.len()];
-                let arg = &mut arg[k * CHUNK..k * CHUNK + chunk.len()];
-                for ((&v, b), a) in chunk.iter().zip(best.iter_mut()).zip(arg.iter_mut()) {
-                    if v > *b {
-                        *b = v;
-                        *a = r as u32;
+    let bands_per_task = CELLS_PER_TASK.div_ceil(BAND * h.max(1)).max(1);
+    out.par_chunks_mut(BAND)
+        .with_min_len(bands_per_task)
+        .enumerate()
+        .for_each(|(b, dst)| {
+            let c0 = b * BAND;
+            let n = dst.len();
+            let mut best = [0u16; BAND];
+            let mut arg = [0u32; BAND];
+            for r in (0..h).rev() {
+                let row = &grid.votes[r * w + c0..r * w + c0 + n];
+                for (k, chunk) in row.chunks(CHUNK).enumerate() {
+                    if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
+                        continue;
+                    }
+                    let best = &mut best[k * CHUNK..k * CHUNK + chunk.len()];
+                    let arg = &mut arg[k * CHUNK..k * CHUNK + chunk.len()];
+                    for ((&v, b), a) in chunk.iter().zip(best.iter_mut()).zip(arg.iter_mut()) {
+                        if v > *b {
+                            *b = v;
+                            *a = r as u32;
+                        }
                     }
                 }
             }
-        }
-        for (i, o) in dst.iter_mut().enumerate() {
-            if best[i] > 0 {
-                *o = (arg[i] as usize * w + c0 + i) as u32;
+            for (i, o) in dst.iter_mut().enumerate() {
+                if best[i] > 0 {
+                    *o = (arg[i] as usize * w + c0 + i) as u32;
+                }
             }
-        }
-    });
+        });
     out
 }
 

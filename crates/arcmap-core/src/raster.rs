@@ -14,16 +14,21 @@
 //!    `s = phi +- acos((i - c) / R) + 2 pi k`. Only lines inside the arc's own
 //!    bounding box and inside the grid (including its border lines) are
 //!    solved, so the cost is proportional to the number of cells drawn.
-//! 2. The crossing parameters, together with the arc's ends, are sorted.
-//!    Between two consecutive crossings the arc stays inside one cell; that
-//!    cell is found from the arc's point at the middle of the interval, so
-//!    rounding errors in a crossing never propagate (no incremental walk that
-//!    could drift by a cell).
+//! 2. Each coordinate is monotone between its extrema (`s = phi + k pi`), so
+//!    on each such piece the lines are met in order and their crossings come
+//!    out sorted; the x and y crossings are then merged (no sort, no point
+//!    evaluation per cell). Each crossing records the cell coordinate on its
+//!    far side (`i` when crossing line `i` upwards, `i - 1` downwards), so
+//!    the walk SETS the column or row at every crossing rather than
+//!    stepping it: a rounding error in one crossing cannot make the walk
+//!    drift by a cell for the rest of the arc.
 //! 3. Consecutive cells therefore differ by one grid-line crossing: they are
 //!    4-neighbours, or diagonal neighbours where the arc passes within
 //!    rounding distance of a cell corner. The output is 4-connected (hence
 //!    8-connected) with no gaps within the grid; parts outside the grid are
-//!    simply absent (each in-grid run is connected).
+//!    simply absent (each in-grid run is connected). The tests compare it
+//!    with a slower reference that sorts all crossings and locates the arc's
+//!    point in every interval between them.
 //! 4. A cell is listed once even if the arc leaves it and comes back (a curve
 //!    dipping a hair into the neighbouring row, or a near-full circle): the
 //!    first visit is kept. For arcs spanning at most 90 degrees whose radius
@@ -32,9 +37,9 @@
 //!    on each side of an extremum, and nearly straight within a cell), so a
 //!    short look-back suffices; other arcs get an exact sort-based pass.
 //!
-//! A tangent touch of a grid line (a double root) either yields two equal
-//! crossings, which bound an empty interval and are skipped, or none at all:
-//! a curve that only touches a cell is not counted as passing it.
+//! A curve that only touches a grid line at an extremum (the line through
+//! the extremum itself) does not cross it: lines are taken half-open on the
+//! side the piece moves away from, so a touch adds no cell.
 //!
 //! Invalid arcs (non-finite values, a negative axis, `end < start`) draw
 //! nothing. Spans longer than a full turn are cut to one turn.
@@ -51,10 +56,27 @@ pub const SHORT_REVISIT_RADIUS: f64 = 4.0;
 /// How many of the most recent cells are compared against a new one.
 const LOOK_BACK: usize = 8;
 
+/// A grid-line crossing: the arc parameter, and the column (or row) of the
+/// cell the arc enters.
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    s: f64,
+    cell: i64,
+}
+
 thread_local! {
-    /// Reused crossing-parameter buffer, so drawing allocates nothing once
+    /// Reused crossing buffers (x and y), so drawing allocates nothing once
     /// warm (the vote grid draws thousands of arcs per map).
-    static CROSSINGS: RefCell<Vec<f64>> = const { RefCell::new(Vec::new()) };
+    static CROSSINGS: RefCell<(Vec<Crossing>, Vec<Crossing>)> =
+        const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// `floor` as an integer without a libm call (baseline x86-64 has no
+/// rounding instruction); exact for |x| < 2^53, saturating beyond.
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - ((t as f64) > x) as i64
 }
 
 /// One coordinate of an arc as a sinusoid of its parameter: `c + r cos(s - phase)`.
@@ -74,49 +96,76 @@ impl Sinusoid {
         }
     }
 
+    #[inline(always)]
+    fn value(&self, s: f64) -> f64 {
+        self.c + self.r * (s - self.phase).cos()
+    }
+
     /// Range of the coordinate over `[s0, s1]`: the ends and any extremum
     /// (`s = phase + k pi`) inside.
-    fn range(&self, s0: f64, s1: f64, v0: f64, v1: f64) -> (f64, f64) {
+    fn range(&self, s0: f64, s1: f64) -> (f64, f64) {
+        let (v0, v1) = (self.value(s0), self.value(s1));
         let (mut lo, mut hi) = (v0.min(v1), v0.max(v1));
         if self.r > 0.0 {
-            let mut k = ((s0 - self.phase) / PI).ceil();
+            let mut k = floor_i64((s0 - self.phase) / PI) + 1;
             loop {
-                let s = self.phase + k * PI;
+                let s = self.phase + k as f64 * PI;
                 if s > s1 {
                     break;
                 }
-                let v = self.c + self.r * (s - self.phase).cos();
+                // cos(k pi) = +-1: the extremum itself.
+                let v = if k % 2 == 0 {
+                    self.c + self.r
+                } else {
+                    self.c - self.r
+                };
                 lo = lo.min(v);
                 hi = hi.max(v);
-                k += 1.0;
+                k += 1;
             }
         }
         (lo, hi)
     }
 
-    /// Appends every `s` in `[s0, s1]` where the coordinate crosses an
-    /// integer line `first..=last`.
-    fn crossings(&self, first: i64, last: i64, s0: f64, s1: f64, out: &mut Vec<f64>) {
-        if self.r <= 0.0 || first > last {
+    /// Appends, in increasing parameter, every crossing over `[s0, s1]` of an
+    /// integer line `0..=max_line`, with the cell coordinate entered.
+    fn crossings(&self, s0: f64, s1: f64, max_line: i64, out: &mut Vec<Crossing>) {
+        if self.r.is_nan() || self.r <= 0.0 {
             return;
         }
         let inv_r = 1.0 / self.r;
-        for line in first..=last {
-            let u = (line as f64 - self.c) * inv_r;
-            if !(-1.0..=1.0).contains(&u) {
-                continue;
-            }
-            let alpha = u.acos();
-            for root in [self.phase + alpha, self.phase - alpha] {
-                // Shift the root by whole turns into [s0, s1].
-                let mut s = root + ((s0 - root) / TAU).ceil() * TAU;
-                while s <= s1 {
-                    if s >= s0 {
-                        out.push(s);
-                    }
-                    s += TAU;
+        // Piece k: s - phase in [k pi, (k + 1) pi]; even k: cos falls.
+        let mut k = floor_i64((s0 - self.phase) / PI);
+        let mut a = s0;
+        loop {
+            let base = self.phase + k as f64 * PI;
+            let end = base + PI;
+            let b = end.min(s1);
+            let (va, vb) = (self.value(a), self.value(b));
+            if k.rem_euclid(2) == 0 {
+                // Falling: lines in (vb, va], met from the top; entering i - 1.
+                let hi = floor_i64(va).min(max_line);
+                let lo = (floor_i64(vb) + 1).max(0);
+                for line in (lo..=hi).rev() {
+                    let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
+                    let s = (base + u.acos()).clamp(a, b);
+                    out.push(Crossing { s, cell: line - 1 });
+                }
+            } else {
+                // Rising: lines in (va, vb], met from the bottom; entering i.
+                let lo = (floor_i64(va) + 1).max(0);
+                let hi = floor_i64(vb).min(max_line);
+                for line in lo..=hi {
+                    let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
+                    let s = (base + (-u).acos()).clamp(a, b);
+                    out.push(Crossing { s, cell: line });
                 }
             }
+            if end >= s1 {
+                break;
+            }
+            a = end;
+            k += 1;
         }
     }
 }
@@ -167,51 +216,57 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
     );
     let s0 = arc.start - arc.axis;
     let s1 = s0 + (arc.end - arc.start).min(TAU);
-    let at = |s: f64| -> (f64, f64) {
-        let (sn, cs) = s.sin_cos();
-        (
-            sx.c + big_a * cu * cs - big_b * su * sn,
-            sy.c + big_a * su * cs + big_b * cu * sn,
-        )
-    };
-    let (p0, p1) = (at(s0), at(s1));
-    let (xlo, xhi) = sx.range(s0, s1, p0.0, p1.0);
-    let (ylo, yhi) = sy.range(s0, s1, p0.1, p1.1);
+    let (xlo, xhi) = sx.range(s0, s1);
+    let (ylo, yhi) = sy.range(s0, s1);
     let (w, h) = (spec.width as f64, spec.height as f64);
     if xhi < 0.0 || ylo > h || yhi < 0.0 || xlo > w {
         return; // entirely outside the grid
     }
-    let line_span = |lo: f64, hi: f64, max: f64| -> (i64, i64) {
-        (lo.max(0.0).ceil() as i64, hi.min(max).floor() as i64)
-    };
-    let (xa, xb) = line_span(xlo, xhi, w);
-    let (ya, yb) = line_span(ylo, yhi, h);
 
     let first_new = out.len();
     CROSSINGS.with(|buf| {
-        let mut crossings = buf.borrow_mut();
-        crossings.clear();
-        sx.crossings(xa, xb, s0, s1, &mut crossings);
-        sy.crossings(ya, yb, s0, s1, &mut crossings);
-        crossings.push(s1);
-        crossings.sort_unstable_by(f64::total_cmp);
+        let (xs, ys) = &mut *buf.borrow_mut();
+        xs.clear();
+        ys.clear();
+        sx.crossings(s0, s1, spec.width as i64, xs);
+        sy.crossings(s0, s1, spec.height as i64, ys);
 
         let (width, height) = (spec.width as i64, spec.height as i64);
-        let mut prev = s0;
-        for &s in crossings.iter() {
-            if s <= prev {
-                continue; // empty interval: a double root or a corner pass
-            }
-            let (x, y) = at(0.5 * (prev + s));
-            prev = s;
-            let (col, row) = (x.floor() as i64, y.floor() as i64);
+        // The start cell, from the same sinusoids the crossings come from.
+        let mut col = floor_i64(sx.value(s0));
+        let mut row = floor_i64(sy.value(s0));
+        let push = |col: i64, row: i64, out: &mut Vec<usize>| {
             if col < 0 || row < 0 || col >= width || row >= height {
-                continue;
+                return;
             }
             let idx = row as usize * spec.width + col as usize;
             let recent = &out[first_new.max(out.len().saturating_sub(LOOK_BACK))..];
             if !recent.contains(&idx) {
                 out.push(idx);
+            }
+        };
+        push(col, row, out);
+        let (mut i, mut j) = (0, 0);
+        while i < xs.len() || j < ys.len() {
+            let s = if j >= ys.len() || (i < xs.len() && xs[i].s <= ys[j].s) {
+                col = xs[i].cell;
+                i += 1;
+                xs[i - 1].s
+            } else {
+                row = ys[j].cell;
+                j += 1;
+                ys[j - 1].s
+            };
+            // Crossings at the same parameter (through a grid corner) are
+            // one step: the side cells are only touched at a point.
+            let next = match (xs.get(i), ys.get(j)) {
+                (Some(x), Some(y)) => x.s.min(y.s),
+                (Some(x), None) => x.s,
+                (None, Some(y)) => y.s,
+                (None, None) => f64::NAN,
+            };
+            if next != s {
+                push(col, row, out);
             }
         }
     });
@@ -266,6 +321,104 @@ mod tests {
 
     fn on_border(c: (i64, i64), spec: &GridSpec) -> bool {
         c.0 == 0 || c.1 == 0 || c.0 == spec.width as i64 - 1 || c.1 == spec.height as i64 - 1
+    }
+
+    /// The reference method: all crossings (both roots of every line in
+    /// the arc's box, shifted into the span), sorted, and the cell of the
+    /// arc's point in the middle of every interval between them.
+    fn reference_cells(arc: &Arc, spec: &GridSpec) -> Vec<usize> {
+        let inv_res = 1.0 / spec.resolution;
+        let (su, cu) = arc.axis.sin_cos();
+        let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
+        let sx = Sinusoid::new(
+            (arc.centre.x - spec.origin.x) * inv_res,
+            big_a * cu,
+            -big_b * su,
+        );
+        let sy = Sinusoid::new(
+            (arc.centre.y - spec.origin.y) * inv_res,
+            big_a * su,
+            big_b * cu,
+        );
+        let s0 = arc.start - arc.axis;
+        let s1 = s0 + (arc.end - arc.start).min(TAU);
+        let mut ts = Vec::new();
+        for (sn, max) in [(sx, spec.width as i64), (sy, spec.height as i64)] {
+            let (lo, hi) = sn.range(s0, s1);
+            for line in (lo.max(0.0).ceil() as i64)..=(hi.min(max as f64).floor() as i64) {
+                let u = (line as f64 - sn.c) / sn.r;
+                if !(-1.0..=1.0).contains(&u) {
+                    continue;
+                }
+                for root in [sn.phase + u.acos(), sn.phase - u.acos()] {
+                    let mut t = root + ((s0 - root) / TAU).ceil() * TAU;
+                    while t <= s1 {
+                        ts.push(t);
+                        t += TAU;
+                    }
+                }
+            }
+        }
+        ts.push(s1);
+        ts.sort_by(f64::total_cmp);
+        let mut out: Vec<usize> = Vec::new();
+        let mut prev = s0;
+        for &t in &ts {
+            if t <= prev {
+                continue;
+            }
+            let m = 0.5 * (prev + t);
+            prev = t;
+            let (x, y) = (sx.value(m), sy.value(m));
+            if let Some((c, r)) = spec.cell_of(&Point2::new(
+                spec.origin.x + x * spec.resolution,
+                spec.origin.y + y * spec.resolution,
+            )) {
+                let idx = r * spec.width + c;
+                if !out.contains(&idx) {
+                    out.push(idx);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn equals_the_reference_method() {
+        let g = spec(1000, 800);
+        let mut rng = Lcg(99);
+        let mut differ = 0;
+        let n = 3000;
+        for k in 0..n {
+            let a = 0.04 + rng.next() * 4.0;
+            let b = if k % 2 == 0 {
+                a
+            } else {
+                (a * a - 0.045f64.powi(2)).max(1e-4).sqrt()
+            };
+            let start = rng.next() * 20.0 - 10.0;
+            let arc = Arc {
+                centre: Point2::new(rng.next() * 12.0 - 1.0, rng.next() * 10.0 - 1.0),
+                a,
+                b,
+                axis: rng.next() * 7.0 - 3.5,
+                start,
+                end: start + rng.next() * 0.8,
+            };
+            let mut got = cells_of(&arc, &g);
+            let mut want: Vec<(i64, i64)> = reference_cells(&arc, &g)
+                .iter()
+                .map(|&i| ((i % g.width) as i64, (i / g.width) as i64))
+                .collect();
+            got.sort();
+            want.sort();
+            if got != want {
+                differ += 1;
+            }
+        }
+        // Only arcs passing within rounding distance of a grid corner (or a
+        // tangent line) may differ, by the choice of one side cell.
+        assert!(differ * 200 < n, "{differ} of {n} arcs differ");
     }
 
     /// No repeats, and consecutive cells are 8-neighbours unless both lie on
