@@ -23,7 +23,12 @@ fn echoes(seeds: std::ops::Range<u64>) -> (Vec<Echo>, GridSpec) {
     };
     let mut all = Vec::new();
     for seed in seeds {
-        match arcmap_sim::simulate(&world, &PlannerKind::WallFollowing, &Default::default(), seed) {
+        match arcmap_sim::simulate(
+            &world,
+            &PlannerKind::WallFollowing,
+            &Default::default(),
+            seed,
+        ) {
             Ok(set) => all.extend(set.echoes),
             Err(e) => panic!("simulate: {e}"),
         }
@@ -47,9 +52,50 @@ fn benches(c: &mut Criterion) {
         let arcs = arcs_of(echoes);
         group.throughput(Throughput::Elements(arcs.len() as u64));
         let params = AtmParams::default();
+        let exact = AtmParams {
+            max_partners: None,
+            ..AtmParams::default()
+        };
+        // Whether the default partner cap changed anything on this set.
+        let capped = atm::reflection_points(&arcs, spec, &params);
+        let all = atm::reflection_points(&arcs, spec, &exact);
+        eprintln!(
+            "atm {name}: {} arcs, {} points (published), cap changed {} of them",
+            arcs.len(),
+            capped.iter().flatten().count(),
+            capped.iter().zip(&all).filter(|(a, b)| a != b).count()
+        );
+        if arcs.len() < 5000 {
+            // The success measures of this run, for the report.
+            if let Ok(world) = arcmap_sim::world_by_name("room1") {
+                let atm_map =
+                    atm::dilate_for_scoring(&atm::transversal_median(&arcs, spec, &params));
+                let bu_map = bu::occupancy(echoes, spec, &BuParams::default());
+                for (method, map) in [("atm", &atm_map), ("bu", &bu_map)] {
+                    let m = arcmap_core::metrics::evaluate(map, &world);
+                    eprintln!("measures {name} {method}: {m:?}");
+                }
+            }
+        }
         group.bench_with_input(BenchmarkId::new("published", name), &arcs, |b, arcs| {
             b.iter(|| atm::transversal_median(arcs, spec, &params))
         });
+        let cap100 = AtmParams {
+            max_partners: Some(100),
+            ..AtmParams::default()
+        };
+        group.bench_with_input(
+            BenchmarkId::new("published_cap100", name),
+            &arcs,
+            |b, arcs| b.iter(|| atm::transversal_median(arcs, spec, &cap100)),
+        );
+        if arcs.len() < 5000 {
+            group.bench_with_input(
+                BenchmarkId::new("published_uncapped", name),
+                &arcs,
+                |b, arcs| b.iter(|| atm::transversal_median(arcs, spec, &exact)),
+            );
+        }
         let thesis = AtmParams {
             variant: atm::AtmVariant::ThesisSharedCells,
             ..AtmParams::default()

@@ -38,10 +38,21 @@
 //!   also what the thesis's code does). [`IsolatedArcs::Midpoint`] uses the
 //!   mid-point instead, as the thesis's text says.
 //! - **No all-pairs scan.** Arcs are indexed in a uniform bucket grid of
-//!   their bounding boxes (bucket edge: the mean arc extent); each unordered
-//!   pair whose boxes overlap is intersected once, in parallel over the
-//!   first arc; the crossings are then distributed to both arcs in arc
-//!   order, so the result does not depend on the thread count.
+//!   their bounding boxes (bucket edge: a third of the mean arc extent);
+//!   each unordered pair whose boxes overlap is intersected once, in
+//!   parallel over the first arc; the crossings are then distributed to both
+//!   arcs in arc order, so the result does not depend on the thread count.
+//!   Before any trigonometry, the stand-in circles' crossing is tested with
+//!   dot and cross products against both spans and the threshold (exact for
+//!   circles, with margins of 0.1 rad and 0.05 rad for ellipses), which
+//!   rejects most pairs (neighbouring poses' arcs cross at a few degrees).
+//! - **Bounded work per arc.** Every crossing of every pair is needed for an
+//!   exact median, and their number grows with the square of the arc
+//!   density (the same poses measured ten times give a hundred times the
+//!   crossings). [`AtmParams::max_partners`] caps the partners intersected
+//!   per arc with an even, deterministic subsample; the default (400)
+//!   changes no point on room 1 with wall following (checked by the
+//!   `atm_bu` bench), so thesis-sized maps stay exact.
 //!
 //! # The thesis's variant ([`AtmVariant::ThesisSharedCells`])
 //! As `wall_foll_map` computes it: an arc's "intersections" are the cells of
@@ -97,6 +108,13 @@ pub struct AtmParams {
     pub min_crossing_angle: f64,
     /// What to do with arcs without intersections.
     pub isolated: IsolatedArcs,
+    /// Most partner arcs intersected with each arc (over the arcs after it
+    /// in input order whose boxes overlap its box); beyond that, an evenly
+    /// strided deterministic subsample. `None`: all (exact, but the number
+    /// of crossings, hence the cost, grows with the square of the arc
+    /// density). Default [`DEFAULT_MAX_PARTNERS`]: not reached on room 1
+    /// with wall following; bounds the pair work when echoes pile up.
+    pub max_partners: Option<usize>,
 }
 
 impl Default for AtmParams {
@@ -105,9 +123,13 @@ impl Default for AtmParams {
             variant: AtmVariant::Published,
             min_crossing_angle: DEFAULT_MIN_CROSSING_ANGLE_DEG.to_radians(),
             isolated: IsolatedArcs::Drop,
+            max_partners: Some(DEFAULT_MAX_PARTNERS),
         }
     }
 }
+
+/// The default cap on partners per arc (see [`AtmParams::max_partners`]).
+pub const DEFAULT_MAX_PARTNERS: usize = 400;
 
 /// The default transversality threshold, degrees.
 pub const DEFAULT_MIN_CROSSING_ANGLE_DEG: f64 = 10.0;
@@ -464,6 +486,10 @@ fn crossings_with(
     }
 }
 
+/// Buckets along a mean arc's extent: smaller buckets scan fewer far-off
+/// arcs per arc but list each arc in more buckets.
+const BUCKETS_PER_EXTENT: f64 = 3.0;
+
 /// Uniform bucket grid over the arcs' bounding boxes (compressed rows).
 struct Buckets {
     origin: Point2,
@@ -490,9 +516,9 @@ impl Buckets {
         }
         let w = (max.x - min.x).max(1e-9);
         let h = (max.y - min.y).max(1e-9);
-        let mut size = (extent / boxes.len() as f64).max(1e-6);
+        let mut size = (extent / boxes.len() as f64 / BUCKETS_PER_EXTENT).max(1e-6);
         // At most a few buckets per arc: memory and set-up stay linear.
-        let cap = (4 * boxes.len()).max(16) as f64;
+        let cap = (16 * boxes.len()).max(16) as f64;
         if (w / size).ceil() * (h / size).ceil() > cap {
             size = (w * h / cap).sqrt().max(size.min(w.max(h)));
             while (w / size).ceil() * (h / size).ceil() > cap {
@@ -554,7 +580,11 @@ fn boxes_overlap(a: &Prepared, b: &Prepared) -> bool {
 
 /// The transversal intersection parameters of every arc, found with the
 /// bucket index (each unordered pair once).
-fn crossing_parameters(prepared: &[Option<Prepared>], min_angle: f64) -> Vec<Vec<f64>> {
+fn crossing_parameters(
+    prepared: &[Option<Prepared>],
+    min_angle: f64,
+    max_partners: Option<usize>,
+) -> Vec<Vec<f64>> {
     let n = prepared.len();
     let mut per_arc: Vec<Vec<f64>> = vec![Vec::new(); n];
     let Some(buckets) = Buckets::build(prepared) else {
@@ -564,8 +594,16 @@ fn crossing_parameters(prepared: &[Option<Prepared>], min_angle: f64) -> Vec<Vec
     let found: Vec<Vec<(u32, f64, f64)>> = (0..n)
         .into_par_iter()
         .map_init(
-            || (Vec::<u32>::new(), Vec::<(f64, f64)>::new()),
-            |(cands, pairs), i| {
+            // Candidates, crossings of one pair, and a per-thread stamp per
+            // arc (the last i that listed it) to list each candidate once.
+            || {
+                (
+                    Vec::<u32>::new(),
+                    Vec::<(f64, f64)>::new(),
+                    vec![u32::MAX; n],
+                )
+            },
+            |(cands, pairs, stamp), i| {
                 let mut out = Vec::new();
                 let Some(a) = &prepared[i] else { return out };
                 cands.clear();
@@ -575,18 +613,30 @@ fn crossing_parameters(prepared: &[Option<Prepared>], min_angle: f64) -> Vec<Vec
                         let k = y * buckets.nx + x;
                         let items = &buckets.items
                             [buckets.start[k] as usize..buckets.start[k + 1] as usize];
-                        cands.extend(items.iter().copied().filter(|&j| j as usize > i));
+                        for &j in items {
+                            let ju = j as usize;
+                            if ju <= i || stamp[ju] == i as u32 {
+                                continue;
+                            }
+                            stamp[ju] = i as u32;
+                            if let Some(b) = &prepared[ju] {
+                                if boxes_overlap(a, b) {
+                                    cands.push(j);
+                                }
+                            }
+                        }
                     }
                 }
-                cands.sort_unstable();
-                cands.dedup();
-                for &j in cands.iter() {
+                // Bounded work per arc: an even, deterministic subsample of
+                // the partners when there are too many.
+                let stride = match max_partners {
+                    Some(k) if k > 0 && cands.len() > k => cands.len().div_ceil(k),
+                    _ => 1,
+                };
+                for &j in cands.iter().step_by(stride) {
                     let Some(b) = &prepared[j as usize] else {
                         continue;
                     };
-                    if !boxes_overlap(a, b) {
-                        continue;
-                    }
                     pairs.clear();
                     transversal_crossings(a, b, min_angle, pairs);
                     out.extend(pairs.iter().map(|&(t1, t2)| (j, t1, t2)));
@@ -617,7 +667,8 @@ fn median(values: &mut [f64]) -> f64 {
 
 fn published(arcs: &[Arc], params: &AtmParams) -> Vec<Option<Point2>> {
     let prepared: Vec<Option<Prepared>> = arcs.par_iter().map(prepare).collect();
-    let mut per_arc = crossing_parameters(&prepared, params.min_crossing_angle);
+    let mut per_arc =
+        crossing_parameters(&prepared, params.min_crossing_angle, params.max_partners);
     per_arc
         .par_iter_mut()
         .zip(arcs.par_iter().zip(prepared.par_iter()))
@@ -857,7 +908,7 @@ mod tests {
         let arcs = scatter(300);
         let prepared: Vec<Option<Prepared>> = arcs.iter().map(prepare).collect();
         let min = 10f64.to_radians();
-        let mut fast = crossing_parameters(&prepared, min);
+        let mut fast = crossing_parameters(&prepared, min, None);
         let mut slow: Vec<Vec<f64>> = vec![Vec::new(); arcs.len()];
         let mut pairs = Vec::new();
         for i in 0..arcs.len() {
@@ -905,9 +956,14 @@ mod tests {
     #[test]
     fn one_and_two_threads_agree() {
         let arcs = scatter(500);
-        for variant in [AtmVariant::Published, AtmVariant::ThesisSharedCells] {
+        for (variant, max_partners) in [
+            (AtmVariant::Published, Some(DEFAULT_MAX_PARTNERS)),
+            (AtmVariant::Published, Some(3)),
+            (AtmVariant::ThesisSharedCells, None),
+        ] {
             let params = AtmParams {
                 variant,
+                max_partners,
                 ..AtmParams::default()
             };
             let run = |n: usize| {
