@@ -175,24 +175,7 @@ pub fn transversal_median(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> 
 /// (`bwmorph(base_atm,'dilate')`, after timing). Cells become 1 where any
 /// cell of their 3x3 neighbourhood is occupied.
 pub fn dilate_for_scoring(map: &Map) -> Map {
-    // The 3x3 square is symmetric, so the picture's row order (MATLAB's)
-    // and the grid's give the same result; done here directly on the map.
-    let spec = map.spec;
-    let (w, h) = (spec.width, spec.height);
-    let mut out = Map::empty(spec);
-    for row in 0..h {
-        for col in 0..w {
-            if map.values[row * w + col] <= 0.0 {
-                continue;
-            }
-            for r in row.saturating_sub(1)..=(row + 1).min(h - 1) {
-                for c in col.saturating_sub(1)..=(col + 1).min(w - 1) {
-                    out.values[r * w + c] = 1.0;
-                }
-            }
-        }
-    }
-    out
+    crate::morphology::dilate_map(map)
 }
 
 // ---------------------------------------------------------------------------
