@@ -12,7 +12,7 @@
 //!
 //! `cargo bench --bench processors -- --warm-up-time 1 --measurement-time 3`
 
-use arcmap_core::dm::{self, DmParams, SubMaps};
+use arcmap_core::dm::{self, DmMode, DmParams, SubMaps};
 use arcmap_core::mp::{self, MpOp, MpParams};
 use arcmap_core::{vt, ArcOptions, Echo, GridSpec, PlannerKind, VoteGrid};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -156,6 +156,22 @@ fn bench_processors(c: &mut Criterion) {
         };
         group.bench_function(format!("{}/cartesian_post2", case.name), |b| {
             b.iter(|| dm::directional_maximum(black_box(&case.sub), &post))
+        });
+        // The angular scanner's radial mode, about the grid centre, on the
+        // whole arc map (for scale: the rooms use the Cartesian mode).
+        let e = case.votes.spec.extent();
+        let radial = DmParams {
+            mode: DmMode::Radial {
+                centre: arcmap_core::Point2::new(
+                    0.5 * (e.min.x + e.max.x),
+                    0.5 * (e.min.y + e.max.y),
+                ),
+            },
+            post_passes: 2,
+        };
+        let whole = SubMaps::single(case.votes.clone(), dm::Doi::Rows);
+        group.bench_function(format!("{}/radial_post2", case.name), |b| {
+            b.iter(|| dm::directional_maximum(black_box(&whole), &radial))
         });
     }
     group.finish();

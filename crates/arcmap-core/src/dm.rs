@@ -361,19 +361,62 @@ pub fn radial_maxima(grid: &VoteGrid, centre: &Point2) -> Vec<u32> {
         .fold(0.0, f64::max);
     let rays = ((std::f64::consts::TAU * reach).ceil() as usize).max(4);
     let steps = reach.ceil() as usize;
+    // Which 16 x 16 blocks hold any vote: a sample in an empty block is
+    // skipped without touching the votes (arc maps are mostly empty).
+    const BLOCK: usize = 16;
+    let bw = spec.width.div_ceil(BLOCK);
+    let mut occupied = vec![false; bw * spec.height.div_ceil(BLOCK)];
+    for (r, row) in grid.votes.chunks(spec.width).enumerate() {
+        for (k, chunk) in row.chunks(BLOCK).enumerate() {
+            if chunk.iter().fold(0u16, |a, &v| a | v) != 0 {
+                occupied[(r / BLOCK) * bw + k] = true;
+            }
+        }
+    }
     (0..rays)
         .into_par_iter()
         .with_min_len(64)
         .map(|k| {
             let (s, c) = (std::f64::consts::TAU * k as f64 / rays as f64).sin_cos();
+            // The samples i = 0..=steps inside the grid: clip the ray's
+            // parameter to the box, then walk in 32.32 fixed point (no
+            // float-to-integer conversion per sample).
+            let (mut lo, mut hi) = (0.0f64, steps as f64);
+            for (p, d, size) in [(cx, c, w), (cy, s, h)] {
+                if d.abs() < 1e-12 {
+                    if p < 0.0 || p >= size {
+                        hi = -1.0;
+                    }
+                } else {
+                    let (t0, t1) = ((0.0 - p) / d, (size - p) / d);
+                    lo = lo.max(t0.min(t1));
+                    hi = hi.min(t0.max(t1));
+                }
+            }
             let mut best = 0u16;
             let mut cell = NONE;
-            for i in 0..=steps {
-                let (x, y) = (cx + c * i as f64, cy + s * i as f64);
-                if x < 0.0 || y < 0.0 || x >= w || y >= h {
+            if hi < lo {
+                return cell;
+            }
+            const ONE: f64 = (1u64 << 32) as f64;
+            let first = lo.ceil().max(0.0) as i64;
+            let last = hi.floor().min(steps as f64) as i64;
+            let mut fx = ((cx + c * first as f64) * ONE) as i64;
+            let mut fy = ((cy + s * first as f64) * ONE) as i64;
+            let (dx, dy) = ((c * ONE) as i64, (s * ONE) as i64);
+            for _ in first..=last {
+                let (col, row) = (fx >> 32, fy >> 32);
+                fx += dx;
+                fy += dy;
+                // Guard the box edges against rounding of the clip.
+                if col < 0 || row < 0 || col >= spec.width as i64 || row >= spec.height as i64 {
                     continue;
                 }
-                let idx = y as usize * spec.width + x as usize;
+                let (col, row) = (col as usize, row as usize);
+                if !occupied[(row / BLOCK) * bw + col / BLOCK] {
+                    continue;
+                }
+                let idx = row * spec.width + col;
                 let v = grid.votes[idx];
                 if v > best {
                     best = v;
