@@ -71,7 +71,19 @@ fn benches(c: &mut Criterion) {
                 let atm_map =
                     atm::dilate_for_scoring(&atm::transversal_median(&arcs, spec, &params));
                 let bu_map = bu::occupancy(echoes, spec, &BuParams::default());
-                for (method, map) in [("atm", &atm_map), ("bu", &bu_map)] {
+                let thesis_params = AtmParams {
+                    variant: atm::AtmVariant::ThesisSharedCells,
+                    ..AtmParams::default()
+                };
+                let thesis_map =
+                    atm::dilate_for_scoring(&atm::transversal_median(&arcs, spec, &thesis_params));
+                let empty = arcmap_core::Map::empty(*spec);
+                for (method, map) in [
+                    ("atm", &atm_map),
+                    ("atm_thesis_cells", &thesis_map),
+                    ("bu", &bu_map),
+                    ("empty", &empty),
+                ] {
                     let m = arcmap_core::metrics::evaluate(map, &world);
                     eprintln!("measures {name} {method}: {m:?}");
                 }
