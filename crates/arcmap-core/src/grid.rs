@@ -254,6 +254,13 @@ impl VoteGrid {
     ) -> Result<VoteGrid, GridError> {
         use rayon::prelude::*;
         let mut grid = VoteGrid::new(spec)?;
+        if rayon::current_num_threads() == 1 {
+            // No one to share with: skip the intermediate cell lists.
+            for echo in echoes {
+                grid.add_echo(echo, opts);
+            }
+            return Ok(grid);
+        }
         // Chunks big enough to amortise task overhead, small enough to
         // balance two to many threads.
         const CHUNK: usize = 64;
