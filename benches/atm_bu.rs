@@ -8,33 +8,11 @@
 
 use arcmap_core::atm::{self, AtmParams};
 use arcmap_core::bu::{self, BuParams};
-use arcmap_core::{Arc, ArcOptions, Echo, GridSpec, PlannerKind};
+use arcmap_core::{Arc, ArcOptions, Echo};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-/// Echoes of room 1 with wall following for `seeds`, concatenated.
-fn echoes(seeds: std::ops::Range<u64>) -> (Vec<Echo>, GridSpec) {
-    let world = match arcmap_sim::world_by_name("room1") {
-        Ok(w) => w,
-        Err(e) => panic!("room1: {e}"),
-    };
-    let spec = match GridSpec::thesis(&world.bounds) {
-        Ok(s) => s,
-        Err(e) => panic!("grid: {e}"),
-    };
-    let mut all = Vec::new();
-    for seed in seeds {
-        match arcmap_sim::simulate(
-            &world,
-            &PlannerKind::WallFollowing,
-            &Default::default(),
-            seed,
-        ) {
-            Ok(set) => all.extend(set.echoes),
-            Err(e) => panic!("simulate: {e}"),
-        }
-    }
-    (all, spec)
-}
+mod common;
+use common::room1_wf_echoes as echoes;
 
 fn arcs_of(echoes: &[Echo]) -> Vec<Arc> {
     let opts = ArcOptions::default();

@@ -14,34 +14,11 @@
 
 use arcmap_core::dm::{self, DmMode, DmParams, SubMaps};
 use arcmap_core::mp::{self, MpOp, MpParams};
-use arcmap_core::{vt, ArcOptions, Echo, GridSpec, PlannerKind, VoteGrid};
+use arcmap_core::{vt, ArcOptions, Echo, VoteGrid};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
-/// Echoes of room 1 with wall following for `seeds`, concatenated, and the
-/// thesis grid of room 1.
-fn echoes(seeds: std::ops::Range<u64>) -> (Vec<Echo>, GridSpec) {
-    let world = match arcmap_sim::world_by_name("room1") {
-        Ok(w) => w,
-        Err(e) => panic!("room1: {e}"),
-    };
-    let spec = match GridSpec::thesis(&world.bounds) {
-        Ok(s) => s,
-        Err(e) => panic!("grid: {e}"),
-    };
-    let mut all = Vec::new();
-    for seed in seeds {
-        match arcmap_sim::simulate(
-            &world,
-            &PlannerKind::WallFollowing,
-            &Default::default(),
-            seed,
-        ) {
-            Ok(set) => all.extend(set.echoes),
-            Err(e) => panic!("simulate: {e}"),
-        }
-    }
-    (all, spec)
-}
+mod common;
+use common::room1_wf_echoes as echoes;
 
 struct Case {
     name: &'static str,

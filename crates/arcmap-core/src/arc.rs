@@ -87,6 +87,22 @@ impl Arc {
         })
     }
 
+    /// Whether every field is finite, both semi-axes are positive and the
+    /// span is not reversed: the arcs the rasterizer and ATM accept (an
+    /// [`Arc`] built by hand may be anything).
+    pub fn is_well_formed(&self) -> bool {
+        let nums = [
+            self.centre.x,
+            self.centre.y,
+            self.a,
+            self.b,
+            self.axis,
+            self.start,
+            self.end,
+        ];
+        nums.iter().all(|v| v.is_finite()) && self.a > 0.0 && self.b > 0.0 && self.end >= self.start
+    }
+
     /// Whether the arc is circular.
     pub fn is_circle(&self) -> bool {
         self.a == self.b

@@ -201,21 +201,8 @@ struct Prepared {
     axis_cos: f64,
 }
 
-fn valid(arc: &Arc) -> bool {
-    let nums = [
-        arc.centre.x,
-        arc.centre.y,
-        arc.a,
-        arc.b,
-        arc.axis,
-        arc.start,
-        arc.end,
-    ];
-    nums.iter().all(|v| v.is_finite()) && arc.a > 0.0 && arc.b > 0.0 && arc.end >= arc.start
-}
-
 fn prepare(arc: &Arc) -> Option<Prepared> {
-    if !valid(arc) {
+    if !arc.is_well_formed() {
         return None;
     }
     // Bounding box from samples, padded by the largest sagitta between two
@@ -676,7 +663,7 @@ fn thesis_shared_cells(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> Vec
         .par_iter()
         .map(|arc| {
             let mut cells = Vec::new();
-            if valid(arc) {
+            if arc.is_well_formed() {
                 crate::raster::rasterize_arc(arc, spec, &mut cells);
             }
             cells
@@ -709,7 +696,7 @@ fn thesis_shared_cells(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> Vec
             if cols.is_empty() {
                 return match params.isolated {
                     IsolatedArcs::Drop => None,
-                    IsolatedArcs::Midpoint if valid(arc) => Some(arc.midpoint()),
+                    IsolatedArcs::Midpoint if arc.is_well_formed() => Some(arc.midpoint()),
                     IsolatedArcs::Midpoint => None,
                 };
             }

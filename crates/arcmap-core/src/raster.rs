@@ -188,16 +188,7 @@ impl Sinusoid {
 /// assert!(cells.len() > 95 && cells.len() < 105);
 /// ```
 pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
-    let values = [
-        arc.centre.x,
-        arc.centre.y,
-        arc.a,
-        arc.b,
-        arc.axis,
-        arc.start,
-        arc.end,
-    ];
-    if values.iter().any(|v| !v.is_finite()) || arc.a < 0.0 || arc.b < 0.0 || arc.end < arc.start {
+    if !arc.is_well_formed() {
         return;
     }
     let inv_res = 1.0 / spec.resolution;
