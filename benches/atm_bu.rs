@@ -8,7 +8,7 @@
 
 use arcmap_core::atm::{self, AtmParams};
 use arcmap_core::bu::{self, BuParams};
-use arcmap_core::{Arc, ArcOptions, Echo};
+use arcmap_core::{Arc, ArcOptions, Echo, ProcessedMap};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 mod common;
@@ -55,14 +55,14 @@ fn benches(c: &mut Criterion) {
                 };
                 let thesis_map =
                     atm::dilate_for_scoring(&atm::transversal_median(&arcs, spec, &thesis_params));
-                let empty = arcmap_core::Map::empty(*spec);
+                let empty = arcmap_core::BinaryMap::empty(*spec);
                 for (method, map) in [
-                    ("atm", &atm_map),
-                    ("atm_thesis_cells", &thesis_map),
-                    ("bu", &bu_map),
-                    ("empty", &empty),
+                    ("atm", ProcessedMap::from(atm_map)),
+                    ("atm_thesis_cells", ProcessedMap::from(thesis_map)),
+                    ("bu", ProcessedMap::from(bu_map)),
+                    ("empty", ProcessedMap::from(empty)),
                 ] {
-                    let m = arcmap_core::metrics::evaluate(map, &world);
+                    let m = arcmap_core::metrics::evaluate_processed(&map, &world);
                     eprintln!("measures {name} {method}: {m:?}");
                 }
             }

@@ -7,8 +7,9 @@
 //! `vt`, `mp` and `dm` take a ready vote grid (DM: its four sub-maps);
 //! `vote_grid` times the building itself, batch (parallel) and one echo at
 //! a time. `vt/one_pass_*` are the reference for "within twice one pass
-//! over the grid": a read-only pass (max) and a read-and-write pass (u16 to
-//! f32, the same traffic as the threshold).
+//! over the grid": a read-only pass (max) and read-and-write passes (u16 to
+//! u8, the same traffic as the threshold into a one-byte `BinaryMap`, and
+//! u16 to f32, the traffic of the former four-byte map).
 //!
 //! `cargo bench --bench processors -- --warm-up-time 1 --measurement-time 3`
 
@@ -90,13 +91,21 @@ fn bench_processors(c: &mut Criterion) {
         group.bench_function(format!("{}/threshold4", case.name), |b| {
             b.iter(|| vt::threshold(black_box(&case.votes), vt::INDOOR_THRESHOLD))
         });
-        let mut out = arcmap_core::Map::empty(case.votes.spec);
+        let mut out = arcmap_core::BinaryMap::empty(case.votes.spec);
         group.bench_function(format!("{}/threshold4_into", case.name), |b| {
             b.iter(|| vt::threshold_into(black_box(&case.votes), vt::INDOOR_THRESHOLD, &mut out))
         });
     }
     let votes = &cases[0].votes;
     group.bench_function("one_pass_max", |b| b.iter(|| black_box(votes).max_vote()));
+    group.bench_function("one_pass_to_u8", |b| {
+        b.iter(|| {
+            black_box(&votes.votes)
+                .iter()
+                .map(|&v| v as u8)
+                .collect::<Vec<u8>>()
+        })
+    });
     group.bench_function("one_pass_to_f32", |b| {
         b.iter(|| {
             black_box(&votes.votes)

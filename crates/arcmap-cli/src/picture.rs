@@ -11,7 +11,7 @@
 //! functions, so the pictures of both commands are identical.
 
 use anyhow::Context;
-use arcmap_core::{GridSpec, Map, Point2, VoteGrid};
+use arcmap_core::{GridSpec, Map, Occupancy, Point2, ProcessedMap, VoteGrid};
 use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
 use std::path::Path;
 
@@ -65,13 +65,23 @@ fn darkness(value: f32) -> u8 {
 }
 
 /// A processed map, upright: `255 - 255 v`, i.e. occupied cells of binary
-/// maps black on white, BU's occupancy probabilities as grays.
-pub fn map_picture(map: &Map) -> GrayImage {
+/// maps black on white, BU's occupancy probabilities as grays. Either kind
+/// of map ([`arcmap_core::BinaryMap`] or `Map<f32>`) is drawn the same way,
+/// through its values as `f32`.
+pub fn map_picture<T: Occupancy>(map: &Map<T>) -> GrayImage {
     let spec = map.spec;
     ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
         let row = picture_row(spec.height, y as usize);
-        Luma([255 - darkness(map.values[spec.index(x as usize, row)])])
+        Luma([255 - darkness(map.values[spec.index(x as usize, row)].as_f32())])
     })
+}
+
+/// [`map_picture`] of a processor's output, whichever kind it is.
+pub fn processed_picture(map: &ProcessedMap) -> GrayImage {
+    match map {
+        ProcessedMap::Binary(m) => map_picture(m),
+        ProcessedMap::Graded(m) => map_picture(m),
+    }
 }
 
 /// Colour of the true walls in overlays (light blue-gray).
@@ -88,7 +98,11 @@ pub const POSE_COLOUR: [u8; 3] = [220, 30, 30];
 /// [`MAP_COLOUR`] by their value (binary maps: fully); each position in
 /// `poses` a small cross (5 pixels across) in [`POSE_COLOUR`], drawn last so
 /// that it stays visible. Positions off the grid are skipped.
-pub fn overlay_picture(map: &Map, truth: Option<&[bool]>, poses: &[Point2]) -> RgbImage {
+pub fn overlay_picture<T: Occupancy>(
+    map: &Map<T>,
+    truth: Option<&[bool]>,
+    poses: &[Point2],
+) -> RgbImage {
     let spec = map.spec;
     let mut img = ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
         let row = picture_row(spec.height, y as usize);
@@ -97,7 +111,7 @@ pub fn overlay_picture(map: &Map, truth: Option<&[bool]>, poses: &[Point2]) -> R
             Some(t) if t.get(i).copied().unwrap_or(false) => TRUTH_COLOUR,
             _ => [255, 255, 255],
         };
-        let a = u16::from(darkness(map.values[i]));
+        let a = u16::from(darkness(map.values[i].as_f32()));
         let mix = |b: u8, m: u8| ((u16::from(b) * (255 - a) + u16::from(m) * a + 127) / 255) as u8;
         Rgb([
             mix(base[0], MAP_COLOUR[0]),
@@ -109,6 +123,14 @@ pub fn overlay_picture(map: &Map, truth: Option<&[bool]>, poses: &[Point2]) -> R
         mark_cross(&mut img, &spec, p);
     }
     img
+}
+
+/// [`overlay_picture`] of a processor's output, whichever kind it is.
+pub fn processed_overlay(map: &ProcessedMap, truth: Option<&[bool]>, poses: &[Point2]) -> RgbImage {
+    match map {
+        ProcessedMap::Binary(m) => overlay_picture(m, truth, poses),
+        ProcessedMap::Graded(m) => overlay_picture(m, truth, poses),
+    }
 }
 
 /// Draws a cross of arm 2 pixels at world point `p`.
@@ -197,6 +219,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use arcmap_core::BinaryMap;
 
     fn grid(w: usize, h: usize) -> GridSpec {
         GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap()
@@ -218,8 +241,8 @@ mod tests {
     fn pictures_are_upright() {
         // One occupied cell in the grid's top-left corner (row h-1, col 0).
         let spec = grid(4, 3);
-        let mut map = Map::empty(spec);
-        map.values[spec.index(0, 2)] = 1.0;
+        let mut map = BinaryMap::empty(spec);
+        map.values[spec.index(0, 2)] = 1;
         let img = map_picture(&map);
         assert_eq!(img.get_pixel(0, 0)[0], 0, "black at the picture's top-left");
         assert_eq!(img.get_pixel(0, 2)[0], 255);
@@ -252,8 +275,8 @@ mod tests {
     #[test]
     fn overlay_layers_truth_map_and_poses() {
         let spec = grid(10, 10);
-        let mut map = Map::empty(spec);
-        map.values[spec.index(9, 0)] = 1.0;
+        let mut map = BinaryMap::empty(spec);
+        map.values[spec.index(9, 0)] = 1;
         let mut truth = vec![false; spec.len()];
         truth[spec.index(0, 0)] = true;
         let img = overlay_picture(&map, Some(&truth), &[Point2::new(0.055, 0.055)]);

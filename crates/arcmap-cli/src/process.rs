@@ -324,7 +324,7 @@ pub fn method_report(
     MethodReport {
         method: outcome.method.name(),
         params: method_params_json(outcome.method, params),
-        measures: world.map(|w| metrics::evaluate(&outcome.map, w)),
+        measures: world.map(|w| metrics::evaluate_processed(&outcome.map, w)),
         cpu_ms: outcome.cpu.as_secs_f64() * 1e3,
         occupied_cells: outcome.map.count_occupied(),
     }
@@ -439,12 +439,12 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     for o in &outcomes {
         picture::write_png(
             &out.join(format!("{}.png", o.method)),
-            &picture::map_picture(&o.map),
+            &picture::processed_picture(&o.map),
         )?;
         if let Some(t) = &truth {
             picture::write_png(
                 &out.join(format!("{}-overlay.png", o.method)),
-                &picture::overlay_picture(&o.map, Some(t), &poses),
+                &picture::processed_overlay(&o.map, Some(t), &poses),
             )?;
         }
     }

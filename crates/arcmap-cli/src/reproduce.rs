@@ -173,7 +173,7 @@ fn finish(
     let mut methods = Vec::with_capacity(METHODS.len());
     let mut maps = Vec::with_capacity(METHODS.len());
     for outcome in outcomes {
-        let measures = metrics::evaluate(&outcome.map, &def.world);
+        let measures = metrics::evaluate_processed(&outcome.map, &def.world);
         let mut json = match serde_json::to_value(&measures)? {
             Value::Object(m) => m,
             _ => bail!("measures are not a JSON object"),

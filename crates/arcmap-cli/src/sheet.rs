@@ -18,7 +18,7 @@
 //! of the `font8x8` crate drawn at twice its size.
 
 use crate::picture;
-use arcmap_core::{Aabb, GridSpec, Map, PairPose, Point2, VoteGrid, World};
+use arcmap_core::{Aabb, BinaryMap, GridSpec, PairPose, Point2, ProcessedMap, VoteGrid, World};
 use image::{imageops, Rgb, RgbImage};
 
 /// Margin kept around the world's bounds in each panel, metres.
@@ -42,7 +42,7 @@ pub struct SheetInput<'a> {
     pub votes: &'a VoteGrid,
     /// The processed maps with their labels, in panel order (BU, MP, VT,
     /// ATM, DM).
-    pub maps: Vec<(String, &'a Map)>,
+    pub maps: Vec<(String, &'a ProcessedMap)>,
     /// Lines of text for the last panel.
     pub notes: Vec<String>,
 }
@@ -174,7 +174,7 @@ pub fn render(input: &SheetInput<'_>) -> RgbImage {
     panels.push((
         "world + positions".into(),
         crop(&picture::overlay_picture(
-            &Map::empty(spec),
+            &BinaryMap::empty(spec),
             Some(&truth),
             &input.poses.iter().map(|p| p.position).collect::<Vec<_>>(),
         )),
@@ -192,7 +192,7 @@ pub fn render(input: &SheetInput<'_>) -> RgbImage {
     for (label, map) in &input.maps {
         panels.push((
             label.clone(),
-            crop(&picture::overlay_picture(map, Some(&truth), &[])),
+            crop(&picture::processed_overlay(map, Some(&truth), &[])),
         ));
     }
     let cols = 4u32;

@@ -70,7 +70,7 @@
 use crate::arc::Arc;
 use crate::geometry::{Point2, Vector2};
 use crate::grid::GridSpec;
-use crate::map::Map;
+use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -161,11 +161,11 @@ pub fn reflection_points(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> V
 
 /// The ATM map: value 1 in the cell of each reflection point, undilated
 /// (what the thesis times).
-pub fn transversal_median(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> Map {
-    let mut map = Map::empty(*spec);
+pub fn transversal_median(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> BinaryMap {
+    let mut map = BinaryMap::empty(*spec);
     for p in reflection_points(arcs, spec, params).into_iter().flatten() {
         if let Some((c, r)) = spec.cell_of(&p) {
-            map.values[spec.index(c, r)] = 1.0;
+            map.values[spec.index(c, r)] = 1;
         }
     }
     map
@@ -174,7 +174,7 @@ pub fn transversal_median(arcs: &[Arc], spec: &GridSpec, params: &AtmParams) -> 
 /// The ATM map as the thesis scores it: dilated with a 3x3 square
 /// (`bwmorph(base_atm,'dilate')`, after timing). Cells become 1 where any
 /// cell of their 3x3 neighbourhood is occupied.
-pub fn dilate_for_scoring(map: &Map) -> Map {
+pub fn dilate_for_scoring<T: Occupancy>(map: &Map<T>) -> BinaryMap {
     crate::morphology::dilate_map(map)
 }
 

@@ -136,12 +136,12 @@ struct Beam {
 /// let (c, r) = spec.cell_of(&Point2::new(1.0, 0.001)).unwrap();
 /// assert!(map.values[spec.index(c, r)] > 0.9);
 /// ```
-pub fn occupancy(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map {
+pub fn occupancy(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map<f32> {
     update(echoes, spec, params, Which::Occupied)
 }
 
 /// The emptiness probabilities p_E after all `echoes`, in `[0, 1]`.
-pub fn emptiness(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map {
+pub fn emptiness(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map<f32> {
     update(echoes, spec, params, Which::Empty)
 }
 
@@ -228,7 +228,7 @@ fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Opt
 /// the beams, small enough to balance two to many threads.
 const ROW_BLOCK: usize = 8;
 
-fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> Map {
+fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> Map<f32> {
     let beams: Vec<Beam> = echoes
         .iter()
         .filter_map(|e| beam_of(e, spec, params, which))
@@ -373,7 +373,7 @@ mod tests {
         GridSpec::new(Point2::new(-2.0, -2.0), 0.01, 400, 400).unwrap()
     }
 
-    fn value(map: &Map, x: f64, y: f64) -> f32 {
+    fn value(map: &Map<f32>, x: f64, y: f64) -> f32 {
         let (c, r) = map.spec.cell_of(&Point2::new(x, y)).unwrap();
         map.values[map.spec.index(c, r)]
     }

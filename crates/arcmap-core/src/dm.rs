@@ -52,7 +52,7 @@ use crate::arc::ArcOptions;
 use crate::echo::Echo;
 use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec, VoteGrid};
-use crate::map::Map;
+use crate::map::BinaryMap;
 use crate::morphology::BitImage;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -177,9 +177,9 @@ impl Default for DmParams {
 /// let sub = dm::SubMaps::single(votes, dm::Doi::Rows);
 /// let map = dm::directional_maximum(&sub, &dm::DmParams::default());
 /// // Row 0: the first of the two 3s; row 1 has no votes and stays empty.
-/// assert_eq!(map.values, vec![0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+/// assert_eq!(map.values, vec![0, 1, 0, 0, 0, 0, 0, 0]);
 /// ```
-pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Map {
+pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
     let spec = sub.spec;
     let kept: Vec<Vec<u32>> = match params.mode {
         // All sub-maps in one parallel region (each also splits its lines
@@ -202,7 +202,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Map {
             grids => {
                 let mut total = match VoteGrid::new(spec) {
                     Ok(g) => g,
-                    Err(_) => return Map::empty(spec),
+                    Err(_) => return BinaryMap::empty(spec),
                 };
                 for (_, g) in grids {
                     if g.votes.len() == total.votes.len() {
@@ -216,11 +216,11 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Map {
         },
     };
     if params.post_passes == 0 {
-        let mut map = Map::empty(spec);
+        let mut map = BinaryMap::empty(spec);
         for cells in &kept {
             for &c in cells {
                 if c != NONE {
-                    map.values[c as usize] = 1.0;
+                    map.values[c as usize] = 1;
                 }
             }
         }
@@ -498,7 +498,7 @@ mod tests {
                     for r in 0..h {
                         let row = &g.votes[r * w..(r + 1) * w];
                         let kept: Vec<usize> =
-                            (0..w).filter(|&c| map.values[r * w + c] > 0.0).collect();
+                            (0..w).filter(|&c| map.values[r * w + c] > 0).collect();
                         let max = *row.iter().max().unwrap();
                         if max == 0 {
                             assert!(kept.is_empty());
@@ -512,7 +512,7 @@ mod tests {
                     for c in 0..w {
                         let col: Vec<u16> = (0..h).map(|r| g.votes[r * w + c]).collect();
                         let kept: Vec<usize> =
-                            (0..h).filter(|&r| map.values[r * w + c] > 0.0).collect();
+                            (0..h).filter(|&r| map.values[r * w + c] > 0).collect();
                         let max = *col.iter().max().unwrap();
                         if max == 0 {
                             assert!(kept.is_empty());
@@ -557,9 +557,9 @@ mod tests {
         let map = directional_maximum(&sub, &DmParams::default());
         #[rustfmt::skip]
         let expect = vec![
-            0.0, 1.0, 0.0, 0.0,
-            1.0, 0.0, 0.0, 0.0,
-            0.0, 0.0, 1.0, 1.0,
+            0, 1, 0, 0,
+            1, 0, 0, 0,
+            0, 0, 1, 1,
         ];
         assert_eq!(map.values, expect);
     }
@@ -624,7 +624,7 @@ mod tests {
         );
         let mut inner = 0;
         for (i, &v) in map.values.iter().enumerate() {
-            if v > 0.0 {
+            if v > 0 {
                 let (c, r) = (i % 101, i / 101);
                 let d = ((c as f64 + 0.5 - 50.5).powi(2) + (r as f64 + 0.5 - 50.5).powi(2)).sqrt();
                 assert!(d < 22.0, "outer-ring cell kept at distance {d}");
@@ -670,7 +670,7 @@ mod tests {
             },
         );
         let occupied: Vec<(usize, usize)> = (0..35)
-            .filter(|&i| map.values[i] > 0.0)
+            .filter(|&i| map.values[i] > 0)
             .map(|i| (i % 7, i / 7))
             .collect();
         let expect: Vec<(usize, usize)> =

@@ -10,6 +10,9 @@
 //!   thresholding ([`vt`]), morphological processing ([`mp`]), directional
 //!   maximum ([`dm`]), arc-transversal median ([`atm`]) and Bayesian update
 //!   ([`bu`]), behind one entry point ([`process`]);
+//! - processed maps ([`Map`]): [`BinaryMap`] (one byte a cell, so that VT
+//!   writes no more than it reads) for VT, MP, DM and ATM, `Map<f32>`
+//!   (occupancy probabilities) for BU, either as a [`ProcessedMap`];
 //! - the success measures ([`metrics`]).
 //!
 //! Units are SI throughout (metres, radians, seconds); the world frame has x
@@ -38,7 +41,7 @@ pub use arc::{Arc, ArcOptions};
 pub use echo::{Echo, EchoSet, Firing, PairPose};
 pub use geometry::{Aabb, Point2, Segment, Vector2};
 pub use grid::{GridSpec, VoteGrid};
-pub use map::Map;
+pub use map::{BinaryMap, Map, Occupancy, ProcessedMap};
 pub use scenario::{PlannerKind, Scenario};
 pub use sensor::SensorParams;
 pub use world::World;

@@ -62,7 +62,7 @@
 //! ([`Map::occupied`]).
 
 use crate::grid::GridSpec;
-use crate::map::Map;
+use crate::map::{Map, Occupancy, ProcessedMap};
 use crate::world::{Scoring, Strip, StripLines, World};
 use serde::Serialize;
 
@@ -114,10 +114,13 @@ pub struct LineMeasures {
 
 /// Scores `map` against `world` (its true walls and its scoring rule).
 ///
-/// The truth is rasterised on the map's own grid, so any grid works.
+/// The truth is rasterised on the map's own grid, so any grid works. Both
+/// kinds of map are accepted: binary ([`crate::BinaryMap`]) and BU's
+/// probabilities (`Map<f32>`); only the occupied cells and, for the line
+/// measures, the values as `f32` count.
 ///
 /// ```
-/// use arcmap_core::{Aabb, GridSpec, Map, World};
+/// use arcmap_core::{Aabb, BinaryMap, GridSpec, World};
 /// use arcmap_core::world::Scoring;
 /// use arcmap_core::geometry::Segment;
 /// let world = World {
@@ -129,11 +132,11 @@ pub struct LineMeasures {
 /// };
 /// let spec = GridSpec::around(&world.bounds, 0.1, 0.01).unwrap();
 /// let truth = world.face_raster(&spec);
-/// let m = arcmap_core::metrics::evaluate(&Map::from_bools(spec, &truth), &world);
+/// let m = arcmap_core::metrics::evaluate(&BinaryMap::from_bools(spec, &truth), &world);
 /// assert_eq!(m.wall_within_2cm_pct, 100.0);
 /// assert_eq!(m.mae_px, None);
 /// ```
-pub fn evaluate(map: &Map, world: &World) -> Measures {
+pub fn evaluate<T: Occupancy>(map: &Map<T>, world: &World) -> Measures {
     let spec = map.spec;
     let occupied = map.occupied();
     let truth = world.truth_raster(&spec);
@@ -219,10 +222,22 @@ pub fn evaluate(map: &Map, world: &World) -> Measures {
     }
 }
 
+/// [`evaluate`] on either kind of processor output.
+pub fn evaluate_processed(map: &ProcessedMap, world: &World) -> Measures {
+    match map {
+        ProcessedMap::Binary(m) => evaluate(m, world),
+        ProcessedMap::Graded(m) => evaluate(m, world),
+    }
+}
+
 /// The thesis's per-line measures of `map` against the true-wall raster
 /// `truth` (on the map's grid), following `world.scoring`; `None` for
 /// [`Scoring::None`] or when no line could be cut.
-pub fn line_measures(map: &Map, truth: &[bool], world: &World) -> Option<LineMeasures> {
+pub fn line_measures<T: Occupancy>(
+    map: &Map<T>,
+    truth: &[bool],
+    world: &World,
+) -> Option<LineMeasures> {
     let spec = map.spec;
     let truth_values: Vec<f32> = truth.iter().map(|&t| if t { 1.0 } else { 0.0 }).collect();
     // (idx_true, idx_map) per line, 1-based.
@@ -234,7 +249,7 @@ pub fn line_measures(map: &Map, truth: &[bool], world: &World) -> Option<LineMea
                 for line in strip_lines(&spec, strip) {
                     pairs.push((
                         first_max_index(line.iter().map(|&i| truth_values[i])),
-                        first_max_index(line.iter().map(|&i| map.values[i])),
+                        first_max_index(line.iter().map(|&i| map.values[i].as_f32())),
                     ));
                 }
             }
@@ -253,15 +268,18 @@ pub fn line_measures(map: &Map, truth: &[bool], world: &World) -> Option<LineMea
             for k in 0..*lines {
                 let angle = std::f64::consts::TAU * k as f64 / *lines as f64;
                 let (s, c) = angle.sin_cos();
-                let sample = |values: &[f32], j: usize| {
+                // The cell of sample `j` on this line, if on the grid
+                // (samples off the grid count as 0).
+                let cell = |j: usize| {
                     let r = inner_radius + j as f64 * spec.resolution;
                     let p = crate::Point2::new(centre.x + r * c, centre.y + r * s);
-                    spec.cell_of(&p)
-                        .map_or(0.0, |(col, row)| values[spec.index(col, row)])
+                    spec.cell_of(&p).map(|(col, row)| spec.index(col, row))
                 };
                 pairs.push((
-                    first_max_index((0..=steps).map(|j| sample(&truth_values, j))),
-                    first_max_index((0..=steps).map(|j| sample(&map.values, j))),
+                    first_max_index((0..=steps).map(|j| cell(j).map_or(0.0, |i| truth_values[i]))),
+                    first_max_index(
+                        (0..=steps).map(|j| cell(j).map_or(0.0, |i| map.values[i].as_f32())),
+                    ),
                 ));
             }
         }

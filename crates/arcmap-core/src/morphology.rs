@@ -47,7 +47,7 @@
 //! threads: each pass reads only the previous picture.
 
 use crate::grid::{GridSpec, VoteGrid};
-use crate::map::Map;
+use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
 
 /// A binary picture, row-major, row 0 = the TOP row (as MATLAB displays a
@@ -74,12 +74,12 @@ impl BinaryImage {
 
     /// The picture of a map: occupied cells (value above 0) are 1, and the
     /// grid's top row (highest row index) becomes row 0.
-    pub fn from_map(map: &Map) -> BinaryImage {
+    pub fn from_map<T: Occupancy>(map: &Map<T>) -> BinaryImage {
         let (w, h) = (map.spec.width, map.spec.height);
         let mut pixels = Vec::with_capacity(w * h);
         for r in 0..h {
             let row = &map.values[(h - 1 - r) * w..(h - r) * w];
-            pixels.extend(row.iter().map(|&v| v > 0.0));
+            pixels.extend(row.iter().map(|&v| v.is_occupied()));
         }
         BinaryImage {
             width: w,
@@ -108,14 +108,14 @@ impl BinaryImage {
     /// picture becomes the grid's top row). `spec` should have the picture's
     /// size; if it does not, the picture is aligned at the grid's top-left
     /// and cells outside it are empty.
-    pub fn to_map(&self, spec: GridSpec) -> Map {
-        let mut map = Map::empty(spec);
+    pub fn to_map(&self, spec: GridSpec) -> BinaryMap {
+        let mut map = BinaryMap::empty(spec);
         let w = self.width.min(spec.width);
         for r in 0..self.height.min(spec.height) {
             let dst = (spec.height - 1 - r) * spec.width;
             let src = &self.pixels[r * self.width..r * self.width + w];
             for (o, &p) in map.values[dst..dst + w].iter_mut().zip(src) {
-                *o = p as u8 as f32;
+                *o = u8::from(p);
             }
         }
         map
@@ -242,7 +242,7 @@ impl BitImage {
     }
 
     /// A map's occupied cells, flipped to picture orientation.
-    pub fn from_map(map: &Map) -> BitImage {
+    pub fn from_map<T: Occupancy>(map: &Map<T>) -> BitImage {
         let (w, h) = (map.spec.width, map.spec.height);
         let mut out = BitImage::new(w, h);
         let wpr = out.words_per_row;
@@ -250,9 +250,10 @@ impl BitImage {
         for_each_row(&mut out.words, wpr, parallel, |r, dst| {
             let row = &map.values[(h - 1 - r) * w..(h - r) * w];
             for (word, chunk) in dst.iter_mut().zip(row.chunks(64)) {
-                // All bits zero means no value above 0 (vectorised test).
-                if chunk.iter().fold(0u32, |a, &v| a | v.to_bits()) != 0 {
-                    *word = pack(chunk.iter().map(|&v| v > 0.0));
+                // Sparse maps: test a whole chunk first (branch-free, so
+                // the compiler can vectorise it).
+                if chunk.iter().fold(false, |a, &v| a | v.is_occupied()) {
+                    *word = pack(chunk.iter().map(|&v| v.is_occupied()));
                 }
             }
         });
@@ -276,8 +277,8 @@ impl BitImage {
     /// The binary map of this picture on `spec` (flipped back to grid rows).
     /// `spec` should have the picture's size; otherwise the picture is
     /// aligned at the grid's top-left and cells outside it are empty.
-    pub fn to_map(&self, spec: GridSpec) -> Map {
-        let mut values = vec![0.0f32; spec.len()];
+    pub fn to_map(&self, spec: GridSpec) -> BinaryMap {
+        let mut values = vec![0u8; spec.len()];
         let w = self.width.min(spec.width);
         let h = self.height.min(spec.height);
         let parallel = self.words.len() >= PARALLEL_WORDS;
@@ -293,13 +294,13 @@ impl BitImage {
                 while bits != 0 {
                     let c = k * 64 + bits.trailing_zeros() as usize;
                     if c < w {
-                        dst[c] = 1.0;
+                        dst[c] = 1;
                     }
                     bits &= bits - 1;
                 }
             }
         });
-        Map { spec, values }
+        BinaryMap { spec, values }
     }
 
     /// Pixel at `(row, col)` (row 0 on top); 0 outside the picture.
@@ -660,7 +661,7 @@ pub fn bridge(img: &BinaryImage) -> BinaryImage {
 
 /// Dilates a map's occupied cells by `ones(3)` (e.g. ATM's display
 /// dilation, `bwmorph(base_atm,'dilate')`); the result is binary.
-pub fn dilate_map(map: &Map) -> Map {
+pub fn dilate_map<T: Occupancy>(map: &Map<T>) -> BinaryMap {
     BitImage::from_map(map).dilate().to_map(map.spec)
 }
 
@@ -977,9 +978,9 @@ mod tests {
     fn map_round_trip_flips_rows() {
         let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 3, 2).unwrap();
         // Grid row 0 (bottom) = [1, 0, 0]; row 1 (top) = [0, 0, 1].
-        let map = Map {
+        let map = BinaryMap {
             spec,
-            values: vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            values: vec![1, 0, 0, 0, 0, 1],
         };
         let img = BinaryImage::from_map(&map);
         assert_eq!(img.to_text(), "..#\n#..\n");

@@ -17,7 +17,7 @@
 //! 0 iterations leave the binary arc map unchanged for both operations.
 
 use crate::grid::VoteGrid;
-use crate::map::Map;
+use crate::map::BinaryMap;
 use crate::morphology::{BinaryImage, BitImage};
 use serde::{Deserialize, Serialize};
 
@@ -72,7 +72,7 @@ impl MpParams {
 /// let map = mp::process(&votes, &mp::MpParams::default());
 /// assert_eq!(map.count_occupied(), 3); // the 3-row band thins to one row
 /// ```
-pub fn process(votes: &VoteGrid, params: &MpParams) -> Map {
+pub fn process(votes: &VoteGrid, params: &MpParams) -> BinaryMap {
     apply(&BitImage::from_votes(votes), params).to_map(votes.spec)
 }
 

@@ -69,7 +69,7 @@
 //! // Every cell left has at least 4 votes: only where the arcs overlap.
 //! println!("VT kept {} cells", outcome.map.count_occupied());
 //! assert!(outcome.map.count_occupied() > 0);
-//! assert_eq!(outcome.map.spec, spec);
+//! assert_eq!(outcome.map.spec(), spec);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -80,7 +80,7 @@ use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
 use crate::echo::{Echo, EchoSet, Firing};
 use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec, VoteGrid};
-use crate::map::Map;
+use crate::map::{BinaryMap, ProcessedMap};
 use crate::mp::{self, MpOp, MpParams};
 use crate::scenario::{PlannerKind, Scenario};
 use crate::vt;
@@ -421,8 +421,10 @@ pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepare
 pub struct Outcome {
     /// Which method.
     pub method: Method,
-    /// The map as scored (ATM's dilated after timing, as the thesis did).
-    pub map: Map,
+    /// The map as scored (ATM's dilated after timing, as the thesis did):
+    /// [`ProcessedMap::Binary`] for VT, MP, DM and ATM (one byte per cell,
+    /// for VT's cost target), [`ProcessedMap::Graded`] for BU.
+    pub map: ProcessedMap,
     /// Processing time: only the processing call, as between the thesis's
     /// `tic` and `toc`.
     pub cpu: Duration,
@@ -433,22 +435,36 @@ pub fn run(method: Method, prepared: &Prepared, params: &Params) -> Result<Outco
     if method.needs_echoes() && !prepared.has_echoes {
         return Err(ProcessError::NeedsEchoes(method));
     }
+    // Each processor's own map type is built inside the timing; wrapping it
+    // in `ProcessedMap` (a move) happens after `toc`.
     let (map, cpu) = match method {
-        Method::Vt => timed(|| vt::threshold(&prepared.votes, params.vt_threshold)),
-        Method::Mp => timed(|| mp::process(&prepared.votes, &params.mp)),
+        Method::Vt => binary(timed(|| {
+            vt::threshold(&prepared.votes, params.vt_threshold)
+        })),
+        Method::Mp => binary(timed(|| mp::process(&prepared.votes, &params.mp))),
         Method::Dm => {
             let dm_params = params.dm.params();
-            timed(|| dm::directional_maximum(&prepared.sub_maps, &dm_params))
+            binary(timed(|| {
+                dm::directional_maximum(&prepared.sub_maps, &dm_params)
+            }))
         }
         Method::Atm => {
             let (map, cpu) =
                 timed(|| atm::transversal_median(&prepared.arcs, &prepared.spec, &params.atm));
             // After `toc`, before scoring, as `wall_foll_map` does.
-            (atm::dilate_for_scoring(&map), cpu)
+            binary((atm::dilate_for_scoring(&map), cpu))
         }
-        Method::Bu => timed(|| bu::occupancy(&prepared.echoes, &prepared.spec, &params.bu)),
+        Method::Bu => {
+            let (map, cpu) = timed(|| bu::occupancy(&prepared.echoes, &prepared.spec, &params.bu));
+            (ProcessedMap::Graded(map), cpu)
+        }
     };
     Ok(Outcome { method, map, cpu })
+}
+
+/// A binary processor's timed result as a [`ProcessedMap`].
+fn binary((map, cpu): (BinaryMap, Duration)) -> (ProcessedMap, Duration) {
+    (ProcessedMap::Binary(map), cpu)
 }
 
 /// Runs `f` between two clock readings.
@@ -573,11 +589,15 @@ mod tests {
         for m in Method::ALL {
             let o = run(m, &prepared, &params).unwrap();
             assert_eq!(o.method, m);
-            assert_eq!(o.map.spec, spec, "{m}");
-            assert_eq!(o.map.values.len(), spec.len(), "{m}");
+            assert_eq!(o.map.spec(), spec, "{m}");
+            assert_eq!(o.map.len(), spec.len(), "{m}");
             assert!(o.map.count_occupied() > 0, "{m} gave an empty map");
             assert!(
-                o.map.values.iter().all(|v| (0.0..=1.0).contains(v)),
+                o.map
+                    .to_f32()
+                    .values
+                    .iter()
+                    .all(|v| (0.0..=1.0).contains(v)),
                 "{m} values outside [0, 1]"
             );
         }
@@ -589,7 +609,10 @@ mod tests {
         let params = Params::for_scenario(&set.scenario);
         let prepared = prepare(&set, spec_of(&set), &params).unwrap();
         let o = run(Method::Vt, &prepared, &params).unwrap();
-        assert_eq!(o.map, vt::threshold(&prepared.votes, 4));
+        assert_eq!(
+            o.map,
+            ProcessedMap::Binary(vt::threshold(&prepared.votes, 4))
+        );
     }
 
     #[test]
@@ -655,7 +678,7 @@ mod tests {
         let votes_only = Prepared::from_votes(full.votes.clone(), Doi::Cols);
         for m in [Method::Vt, Method::Mp, Method::Dm] {
             let o = run(m, &votes_only, &p).unwrap();
-            assert_eq!(o.map.spec, full.spec);
+            assert_eq!(o.map.spec(), full.spec);
         }
         // VT and MP depend on the votes only: the same maps as from echoes.
         for m in [Method::Vt, Method::Mp] {

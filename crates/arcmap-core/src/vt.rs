@@ -12,11 +12,11 @@
 //! like `>= 0`, i.e. all cells, which is the only total reading.
 //!
 //! The loop is a branch-free comparison per cell that the compiler
-//! vectorises, so its cost is one read of the votes and one write of the
-//! map.
+//! vectorises, so its cost is one read of the votes (two bytes a cell) and
+//! one write of the map (one byte a cell, [`BinaryMap`]).
 
 use crate::grid::VoteGrid;
-use crate::map::Map;
+use crate::map::BinaryMap;
 
 /// The thesis's indoor threshold (section 4.1).
 pub const INDOOR_THRESHOLD: u16 = 4;
@@ -25,30 +25,34 @@ pub const EXAMPLE2_THRESHOLD: u16 = 5;
 
 /// Cells with at least `threshold` votes become 1, the rest 0.
 ///
+/// The map is one byte per cell ([`BinaryMap`]), so the loop writes half
+/// the bytes it reads: VT's target is twice the cost of one pass over the
+/// grid (issue 3), which four-byte cells missed.
+///
 /// ```
 /// use arcmap_core::{vt, GridSpec, Point2, VoteGrid};
 /// let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 1).unwrap();
 /// let votes = VoteGrid::from_votes(spec, vec![0, 3, 4, 9]).unwrap();
-/// assert_eq!(vt::threshold(&votes, 4).values, vec![0.0, 0.0, 1.0, 1.0]);
+/// assert_eq!(vt::threshold(&votes, 4).values, vec![0, 0, 1, 1]);
 /// ```
-pub fn threshold(votes: &VoteGrid, threshold: u16) -> Map {
-    Map {
+pub fn threshold(votes: &VoteGrid, threshold: u16) -> BinaryMap {
+    BinaryMap {
         spec: votes.spec,
         values: votes
             .votes
             .iter()
-            .map(|&v| (v >= threshold) as u8 as f32)
+            .map(|&v| u8::from(v >= threshold))
             .collect(),
     }
 }
 
 /// [`threshold`] into an existing map, reusing its storage (a robot's loop
 /// that re-thresholds as echoes arrive need not allocate).
-pub fn threshold_into(votes: &VoteGrid, threshold: u16, out: &mut Map) {
+pub fn threshold_into(votes: &VoteGrid, threshold: u16, out: &mut BinaryMap) {
     out.spec = votes.spec;
-    out.values.resize(votes.votes.len(), 0.0);
+    out.values.resize(votes.votes.len(), 0);
     for (o, &v) in out.values.iter_mut().zip(&votes.votes) {
-        *o = (v >= threshold) as u8 as f32;
+        *o = u8::from(v >= threshold);
     }
 }
 
@@ -67,13 +71,14 @@ mod tests {
             let m = threshold(&g, t);
             for (v, &o) in votes.iter().zip(&m.values) {
                 let matlab = if (*v as f64 / t as f64).floor() > 0.0 {
-                    1.0
+                    1
                 } else {
-                    0.0
+                    0
                 };
                 assert_eq!(o, matlab);
             }
-            let mut reused = Map::empty(GridSpec::new(Point2::new(0.0, 0.0), 0.01, 1, 1).unwrap());
+            let mut reused =
+                BinaryMap::empty(GridSpec::new(Point2::new(0.0, 0.0), 0.01, 1, 1).unwrap());
             threshold_into(&g, t, &mut reused);
             assert_eq!(reused, m);
         }
@@ -84,6 +89,6 @@ mod tests {
         let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 3, 1).unwrap();
         let g = VoteGrid::from_votes(spec, vec![0, 1, u16::MAX]).unwrap();
         assert_eq!(threshold(&g, 0).count_occupied(), 3);
-        assert_eq!(threshold(&g, u16::MAX).values, vec![0.0, 0.0, 1.0]);
+        assert_eq!(threshold(&g, u16::MAX).values, vec![0, 0, 1]);
     }
 }

@@ -8,7 +8,7 @@
 use arcmap_core::geometry::Segment;
 use arcmap_core::metrics::{evaluate, first_max_index};
 use arcmap_core::world::{Scoring, Strip, StripLines};
-use arcmap_core::{Aabb, GridSpec, Map, Point2, World};
+use arcmap_core::{Aabb, BinaryMap, GridSpec, Map, Point2, World};
 
 const X: usize = 360;
 const Y: usize = 210;
@@ -103,7 +103,7 @@ fn matlab_indices(m: &[Vec<f32>]) -> Vec<usize> {
 }
 
 /// A map on the thesis grid from a 210 x 360 picture matrix (row 1 on top).
-fn map_of(spec: GridSpec, m: &[Vec<f32>]) -> Map {
+fn map_of(spec: GridSpec, m: &[Vec<f32>]) -> Map<f32> {
     let mut map = Map::empty(spec);
     for (r, row) in m.iter().enumerate() {
         for (c, &v) in row.iter().enumerate() {
@@ -124,7 +124,7 @@ fn truth_scores_zero_error_and_matlab_fill() {
     let world = room1();
     let spec = spec(&world);
     let truth = world.truth_raster(&spec);
-    let m = evaluate(&Map::from_bools(spec, &truth), &world);
+    let m = evaluate(&BinaryMap::from_bools(spec, &truth), &world);
     let idx = matlab_indices(&matrix());
     assert_eq!(m.lines, Some(175 + 205 + 355 + 355));
     assert_eq!(m.lines, Some(idx.len()));
@@ -144,7 +144,7 @@ fn truth_scores_zero_error_and_matlab_fill() {
 fn empty_map_scores_room_suc_value() {
     let world = room1();
     let spec = spec(&world);
-    let m = evaluate(&Map::empty(spec), &world);
+    let m = evaluate(&BinaryMap::empty(spec), &world);
     let idx = matlab_indices(&matrix());
     let expected = idx.iter().map(|&i| (i - 1) as f64).sum::<f64>() / idx.len() as f64;
     let got = m.mae_px.expect("strips");
@@ -236,22 +236,22 @@ fn radial_scoring_on_a_circle() {
     };
     let spec = GridSpec::around(&world.bounds, 0.1, 0.01).expect("grid");
     let truth = world.truth_raster(&spec);
-    let m = evaluate(&Map::from_bools(spec, &truth), &world);
+    let m = evaluate(&BinaryMap::from_bools(spec, &truth), &world);
     assert_eq!(m.lines, Some(90));
     assert_eq!(m.mae_px, Some(0.0));
     assert_eq!(m.fill_pct, Some(100.0));
     // Empty map: the circle is about 30 samples out from the inner radius.
-    let e = evaluate(&Map::empty(spec), &world);
+    let e = evaluate(&BinaryMap::empty(spec), &world);
     let mae = e.mae_px.expect("radial");
     assert!((mae - 29.0).abs() < 2.0, "{mae}");
     assert_eq!(e.fill_pct, Some(0.0));
     // A circle 5 cm smaller: every line off by about 5.
-    let mut bigger = Map::empty(spec);
+    let mut bigger = BinaryMap::empty(spec);
     for k in 0..3600 {
         let a = std::f64::consts::TAU * k as f64 / 3600.0;
         let p = Point2::new(0.45 * a.cos(), 0.45 * a.sin());
         if let Some((c, r)) = spec.cell_of(&p) {
-            bigger.values[spec.index(c, r)] = 1.0;
+            bigger.values[spec.index(c, r)] = 1;
         }
     }
     let b = evaluate(&bigger, &world);
