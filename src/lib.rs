@@ -7,5 +7,7 @@
 //!
 //! This facade only re-exports the two libraries so that a robot can depend
 //! on one crate.
+
+#![warn(missing_docs)]
 pub use arcmap_core as core;
 pub use arcmap_sim as sim;

@@ -219,7 +219,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
         let mut map = BinaryMap::empty(spec);
         for cells in &kept {
             for &c in cells {
-                if c != NONE {
+                if c != EMPTY_LINE {
                     map.values[c as usize] = 1;
                 }
             }
@@ -231,7 +231,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
     let mut img = BitImage::new(spec.width, spec.height);
     for cells in &kept {
         for &c in cells {
-            if c != NONE {
+            if c != EMPTY_LINE {
                 let (col, row) = (c as usize % spec.width, c as usize / spec.width);
                 img.set(spec.height - 1 - row, col, true);
             }
@@ -243,8 +243,9 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
     img.to_map(spec)
 }
 
-/// "No cell": the scan line had no votes.
-const NONE: u32 = u32::MAX;
+/// What [`row_maxima`], [`col_maxima`] and [`radial_maxima`] return for a
+/// scan line with no votes: it keeps no cell.
+pub const EMPTY_LINE: u32 = u32::MAX;
 
 /// Cells per chunk of the sparse scans: chunks without votes (most of an
 /// arc map) are skipped after one vectorised test.
@@ -279,7 +280,7 @@ fn first_max(line: &[u16]) -> Option<usize> {
     (best > 0).then_some(arg)
 }
 
-/// Per grid row, the index of its first (leftmost) maximum, or `u32::MAX`
+/// Per grid row, the index of its first (leftmost) maximum, or [`EMPTY_LINE`]
 /// for a row without votes.
 pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
     let w = grid.spec.width;
@@ -295,14 +296,14 @@ pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
                 .enumerate()
                 .map(move |(i, row)| match first_max(row) {
                     Some(c) => ((t * rows_per_task + i) * w + c) as u32,
-                    None => NONE,
+                    None => EMPTY_LINE,
                 })
         })
         .collect()
 }
 
 /// Per grid column, the index of its first maximum from the TOP of the
-/// picture (highest row index first), or `u32::MAX` for a column without
+/// picture (highest row index first), or [`EMPTY_LINE`] for a column without
 /// votes.
 pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
     let (w, h) = (grid.spec.width, grid.spec.height);
@@ -310,7 +311,7 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
     // its columns and walks the rows from the top down, so every access is
     // along a row; strict `>` keeps the first (topmost) maximum, and chunks
     // without votes are skipped.
-    let mut out = vec![NONE; w];
+    let mut out = vec![EMPTY_LINE; w];
     let bands_per_task = CELLS_PER_TASK.div_ceil(BAND * h.max(1)).max(1);
     out.par_chunks_mut(BAND)
         .with_min_len(bands_per_task)
@@ -345,7 +346,7 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
     out
 }
 
-/// Per ray from `centre`, the cell of its first maximum, or [`NONE`] for a
+/// Per ray from `centre`, the cell of its first maximum, or [`EMPTY_LINE`] for a
 /// ray without votes (see the module docs for the sampling).
 pub fn radial_maxima(grid: &VoteGrid, centre: &Point2) -> Vec<u32> {
     let spec = grid.spec;
@@ -394,7 +395,7 @@ pub fn radial_maxima(grid: &VoteGrid, centre: &Point2) -> Vec<u32> {
                 }
             }
             let mut best = 0u16;
-            let mut cell = NONE;
+            let mut cell = EMPTY_LINE;
             if hi < lo {
                 return cell;
             }
@@ -619,7 +620,7 @@ mod tests {
             },
         );
         assert!(
-            kept.iter().all(|&c| c != NONE),
+            kept.iter().all(|&c| c != EMPTY_LINE),
             "every ray crosses the rings"
         );
         let mut inner = 0;
@@ -636,7 +637,9 @@ mod tests {
         assert!(inner * 3 > ring / 2, "{inner} of {ring}");
         // An empty grid keeps nothing.
         let empty = VoteGrid::new(s).unwrap();
-        assert!(radial_maxima(&empty, &centre).iter().all(|&c| c == NONE));
+        assert!(radial_maxima(&empty, &centre)
+            .iter()
+            .all(|&c| c == EMPTY_LINE));
     }
 
     #[test]

@@ -18,6 +18,8 @@
 //! Units are SI throughout (metres, radians, seconds); the world frame has x
 //! right, y up and bearings counter-clockwise from +x.
 
+#![warn(missing_docs)]
+
 pub mod arc;
 pub mod atm;
 pub mod bu;

@@ -13,6 +13,8 @@
 //! Every random draw is keyed by the seed and the firing, so a set does not
 //! depend on the number of threads.
 
+#![warn(missing_docs)]
+
 pub mod examples;
 pub mod rooms;
 pub mod sonar;
