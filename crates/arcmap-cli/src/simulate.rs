@@ -15,7 +15,9 @@ use std::path::PathBuf;
 /// Arguments of `arcmap simulate`.
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
-    /// World: room1, room2, room3, example1, example2.
+    /// World: room1, room2, room3, example1, example2, or a world file
+    /// (JSON, the `World` of arcmap-core as serde writes it; any path that
+    /// names an existing file or ends in `.json`).
     #[arg(long)]
     pub world: String,
     /// Planner: wf (wall following), vd (Voronoi tracing), rows, scanner.
@@ -34,7 +36,11 @@ pub struct SimulateArgs {
 
 /// Runs `arcmap simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
-    let world = arcmap_sim::world_by_name(&args.world)?;
+    let world = if args.world.ends_with(".json") || std::path::Path::new(&args.world).is_file() {
+        arcmap_sim::rooms::load_world(&args.world)?
+    } else {
+        arcmap_sim::world_by_name(&args.world)?
+    };
     let planner = match &args.planner {
         Some(name) => arcmap_sim::planner_by_name(name, &world)?,
         None => arcmap_sim::default_planner(&world),

@@ -272,3 +272,46 @@ fn unwritable_output_location_is_one_line_and_no_file() {
     assert_one_error_line(&out, "cannot write '/proc/arcmap-test.mcap'");
     assert!(!Path::new("/proc/arcmap-test.mcap").exists());
 }
+
+/// A world file (the serde form of `World`) simulates like a built-in world
+/// and keeps its own name; a broken one is one error line and no log.
+#[test]
+fn world_files_are_simulated_and_bad_ones_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut world = arcmap_sim::rooms::room(2);
+    world.name = "my-room".into();
+    let path = dir.path().join("my-room.json");
+    std::fs::write(&path, serde_json::to_string(&world).unwrap()).unwrap();
+    let log = dir.path().join("my.mcap");
+    let out = arcmap()
+        .args(["simulate", "--world"])
+        .arg(&path)
+        .arg("-o")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "stderr: {}", stderr_of(&out));
+    let set = arcmap_core::echolog::read_echo_set_file(&log).unwrap();
+    assert_eq!(set.scenario.world.name, "my-room");
+    let builtin = arcmap_sim::simulate(
+        &arcmap_sim::rooms::room(2),
+        &arcmap_core::PlannerKind::WallFollowing,
+        &Default::default(),
+        0,
+    )
+    .unwrap();
+    assert_eq!(set.echoes, builtin.echoes);
+
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, "{\"name\": \"x\"").unwrap();
+    let log2 = dir.path().join("bad.mcap");
+    let out = arcmap()
+        .args(["simulate", "--world"])
+        .arg(&bad)
+        .arg("-o")
+        .arg(&log2)
+        .output()
+        .unwrap();
+    assert_one_error_line(&out, "bad.json");
+    assert!(!log2.exists());
+}
