@@ -44,8 +44,29 @@ fn main() {
         Command::Reproduce(args) => reproduce::run(args),
     };
     if let Err(err) = result {
+        // A reader that stopped early (`arcmap simulate | head -c 100`) is
+        // not an error of ours: end quietly, as ripgrep and coreutils do.
+        if is_broken_pipe(&err) {
+            std::process::exit(0);
+        }
         // One line: the context chain joined with ": ".
         eprintln!("arcmap: error: {err:#}");
         std::process::exit(1);
     }
+}
+
+/// Whether `err` was caused by writing to a pipe whose reader has gone.
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            || cause
+                .downcast_ref::<arcmap_core::echolog::EchoLogError>()
+                .and_then(|e| match e {
+                    arcmap_core::echolog::EchoLogError::Io(io) => Some(io.kind()),
+                    _ => None,
+                })
+                == Some(std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -315,3 +315,25 @@ fn world_files_are_simulated_and_bad_ones_refused() {
     assert_one_error_line(&out, "bad.json");
     assert!(!log2.exists());
 }
+
+/// A reader that stops early (`arcmap simulate | head -c 10`) ends the
+/// writer quietly with exit 0, as coreutils and ripgrep do: the log is
+/// larger than a pipe's buffer, so the writer is still writing when the
+/// reader goes.
+#[test]
+fn a_reader_that_stops_early_is_not_an_error() {
+    let mut child = arcmap()
+        .args(["simulate", "--world", "room1", "-o", "-"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let mut first = [0u8; 10];
+    stdout.read_exact(&mut first).unwrap();
+    drop(stdout);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "stderr: {}", stderr_of(&out));
+    assert!(out.stderr.is_empty(), "stderr: {}", stderr_of(&out));
+    assert_eq!(&first[..8], b"\x89MCAP0\r\n");
+}
