@@ -170,6 +170,39 @@ impl Sinusoid {
     }
 }
 
+/// An arc in cell units: x and y as sinusoids of `s = t - axis` over
+/// `[s0, s1]` (see `Arc::point_at`), spans longer than a full turn cut to
+/// one.
+struct CellCurve {
+    sx: Sinusoid,
+    sy: Sinusoid,
+    s0: f64,
+    s1: f64,
+}
+
+impl CellCurve {
+    fn of(arc: &Arc, spec: &GridSpec) -> CellCurve {
+        let inv_res = 1.0 / spec.resolution;
+        let (su, cu) = arc.axis.sin_cos();
+        let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
+        let s0 = arc.start - arc.axis;
+        CellCurve {
+            sx: Sinusoid::new(
+                (arc.centre.x - spec.origin.x) * inv_res,
+                big_a * cu,
+                -big_b * su,
+            ),
+            sy: Sinusoid::new(
+                (arc.centre.y - spec.origin.y) * inv_res,
+                big_a * su,
+                big_b * cu,
+            ),
+            s0,
+            s1: s0 + (arc.end - arc.start).min(TAU),
+        }
+    }
+}
+
 /// Appends to `out` the row-major index of every cell of `spec` that `arc`
 /// passes through, in order along the arc (increasing parameter), each
 /// exactly once. Cells are 4- or diagonally adjacent in sequence (no gaps)
@@ -191,22 +224,7 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
     if !arc.is_well_formed() {
         return;
     }
-    let inv_res = 1.0 / spec.resolution;
-    let (su, cu) = arc.axis.sin_cos();
-    let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
-    // Cell-unit sinusoids (see `Arc::point_at`).
-    let sx = Sinusoid::new(
-        (arc.centre.x - spec.origin.x) * inv_res,
-        big_a * cu,
-        -big_b * su,
-    );
-    let sy = Sinusoid::new(
-        (arc.centre.y - spec.origin.y) * inv_res,
-        big_a * su,
-        big_b * cu,
-    );
-    let s0 = arc.start - arc.axis;
-    let s1 = s0 + (arc.end - arc.start).min(TAU);
+    let CellCurve { sx, sy, s0, s1 } = CellCurve::of(arc, spec);
     let (xlo, xhi) = sx.range(s0, s1);
     let (ylo, yhi) = sy.range(s0, s1);
     let (w, h) = (spec.width as f64, spec.height as f64);
@@ -262,6 +280,8 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
         }
     });
 
+    let inv_res = 1.0 / spec.resolution;
+    let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
     let (rmax, rmin) = (big_a.max(big_b), big_a.min(big_b));
     let min_curvature_radius = if rmax > 0.0 { rmin * rmin / rmax } else { 0.0 };
     if s1 - s0 > PI / 2.0 || min_curvature_radius < SHORT_REVISIT_RADIUS {
@@ -318,21 +338,7 @@ mod tests {
     /// the arc's box, shifted into the span), sorted, and the cell of the
     /// arc's point in the middle of every interval between them.
     fn reference_cells(arc: &Arc, spec: &GridSpec) -> Vec<usize> {
-        let inv_res = 1.0 / spec.resolution;
-        let (su, cu) = arc.axis.sin_cos();
-        let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
-        let sx = Sinusoid::new(
-            (arc.centre.x - spec.origin.x) * inv_res,
-            big_a * cu,
-            -big_b * su,
-        );
-        let sy = Sinusoid::new(
-            (arc.centre.y - spec.origin.y) * inv_res,
-            big_a * su,
-            big_b * cu,
-        );
-        let s0 = arc.start - arc.axis;
-        let s1 = s0 + (arc.end - arc.start).min(TAU);
+        let CellCurve { sx, sy, s0, s1 } = CellCurve::of(arc, spec);
         let mut ts = Vec::new();
         for (sn, max) in [(sx, spec.width as i64), (sy, spec.height as i64)] {
             let (lo, hi) = sn.range(s0, s1);
