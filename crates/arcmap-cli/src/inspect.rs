@@ -136,7 +136,7 @@ pub fn read_log(input: &Path) -> anyhow::Result<(EchoSet, String)> {
     if input.as_os_str() == "-" {
         let stdin = std::io::stdin();
         if stdin.is_terminal() {
-            bail!("standard input is a terminal: pipe an echo log in, e.g. `arcmap simulate --world room1 | arcmap inspect -`");
+            bail!("standard input is a terminal: pipe an echo log in, e.g. from `arcmap simulate --world room1`");
         }
         let set = arcmap_core::echolog::read_echo_set(std::io::BufReader::new(stdin.lock()))
             .context("cannot read the echo log on standard input")?;

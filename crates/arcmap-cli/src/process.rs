@@ -13,7 +13,6 @@ use crate::picture;
 use anyhow::{bail, Context};
 use arcmap_core::atm::AtmVariant;
 use arcmap_core::dm::Doi;
-use arcmap_core::echolog;
 use arcmap_core::metrics::{self, Measures};
 use arcmap_core::mp::MpOp;
 use arcmap_core::process::{self, DmLayout, Method, Outcome, Params, Prepared};
@@ -146,22 +145,16 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
             true
         }
     };
-    if from_stdin {
-        let set = echolog::read_echo_set(std::io::stdin().lock())
-            .context("cannot read the echo log from stdin")?;
-        Ok(Input::Log {
-            set: Box::new(set),
-            name: "-".into(),
-        })
-    } else {
-        let path = args.input.as_deref().unwrap_or(Path::new("-"));
-        let set = echolog::read_echo_set_file(path)
-            .with_context(|| format!("cannot read echo log {}", path.display()))?;
-        Ok(Input::Log {
-            set: Box::new(set),
-            name: path.display().to_string(),
-        })
-    }
+    let path = match &args.input {
+        Some(p) if !from_stdin => p.as_path(),
+        _ => Path::new("-"),
+    };
+    // The report names the input as given: `-` for standard input.
+    let (set, _) = crate::inspect::read_log(path)?;
+    Ok(Input::Log {
+        set: Box::new(set),
+        name: path.display().to_string(),
+    })
 }
 
 fn parse_doi(s: &str, radial_centre: Point2) -> anyhow::Result<DmLayout> {
