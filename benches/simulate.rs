@@ -1,11 +1,12 @@
 //! Simulation benchmarks: room 1 with wall following, end to end (planning
-//! and firing) and firing only, and the planner alone.
+//! and firing) and firing only, with the exact and with the thesis's raster
+//! sensor model, and the planner alone.
 //!
 //! Run briefly with
 //! `cargo bench --bench simulate -- --warm-up-time 1 --measurement-time 3`.
 
-use arcmap_core::{PlannerKind, SensorParams};
-use arcmap_sim::{plan, simulate, sonar, world_by_name};
+use arcmap_core::{PlannerKind, RasterSensor, SensorModel, SensorParams};
+use arcmap_sim::{plan, simulate, sonar, thesis_sonar, world_by_name};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn bench_simulate(c: &mut Criterion) {
@@ -20,6 +21,19 @@ fn bench_simulate(c: &mut Criterion) {
     });
     group.bench_function("room1_wf_fire_all", |b| {
         b.iter(|| sonar::fire_all(black_box(&world), &sensor, black_box(&poses), 42))
+    });
+    let raster = RasterSensor::default();
+    let thesis = SensorParams {
+        model: SensorModel::Thesis(raster),
+        ..sensor
+    };
+    group.bench_function("room1_wf_thesis", |b| {
+        b.iter(|| simulate(black_box(&world), &planner, &thesis, black_box(42)))
+    });
+    group.bench_function("room1_wf_fire_all_thesis", |b| {
+        b.iter(|| {
+            thesis_sonar::fire_all(black_box(&world), &thesis, &raster, black_box(&poses), 42)
+        })
     });
     group.bench_function("room1_wf_plan", |b| {
         b.iter(|| plan(black_box(&world), &planner, &sensor))

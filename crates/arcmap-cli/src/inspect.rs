@@ -40,6 +40,8 @@ pub struct Summary {
     pub planner: String,
     /// Seed of the simulation.
     pub seed: u64,
+    /// The sensor's geometric model (`exact` or `thesis`).
+    pub sensor_model: String,
     /// arcmap version that wrote the log.
     pub arcmap_version: String,
     /// Echo-log format version.
@@ -89,6 +91,7 @@ pub fn summarise(set: &EchoSet) -> Summary {
         world: s.world.name.clone(),
         planner: s.planner.short_name().to_string(),
         seed: s.seed,
+        sensor_model: s.sensor.model.name().to_string(),
         arcmap_version: s.arcmap_version.clone(),
         format_version: arcmap_core::echolog::FORMAT_VERSION,
         poses: s.poses.len(),
@@ -108,6 +111,7 @@ pub fn render_text(source: &str, s: &Summary) -> String {
     line("world", s.world.clone());
     line("planner", s.planner.clone());
     line("seed", s.seed.to_string());
+    line("sensor model", s.sensor_model.clone());
     line("arcmap version", s.arcmap_version.clone());
     line("format version", s.format_version.to_string());
     line("poses", s.poses.to_string());

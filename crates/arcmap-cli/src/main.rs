@@ -11,6 +11,32 @@ mod process;
 mod reproduce;
 mod sheet;
 mod simulate;
+
+/// The sensor's geometric model, as `--sensor` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SensorChoice {
+    /// Exact specular geometry against the world's segments.
+    Exact,
+    /// The thesis's raster model of `sonarPut5` (rays on a 1 cm raster,
+    /// `isPerp2` / `doesSee`).
+    Thesis,
+}
+
+impl SensorChoice {
+    /// The thesis's sensor parameters with this geometric model.
+    pub fn params(self) -> arcmap_core::SensorParams {
+        let model = match self {
+            SensorChoice::Exact => arcmap_core::SensorModel::Exact,
+            SensorChoice::Thesis => {
+                arcmap_core::SensorModel::Thesis(arcmap_core::RasterSensor::default())
+            }
+        };
+        arcmap_core::SensorParams {
+            model,
+            ..Default::default()
+        }
+    }
+}
 mod thesis_tables;
 
 use clap::{Parser, Subcommand};

@@ -255,6 +255,9 @@ pub struct ScenarioSummary {
     pub planner_detail: arcmap_core::PlannerKind,
     /// Simulation seed.
     pub seed: u64,
+    /// The sensor's geometric model (`exact` or `thesis`); its constants
+    /// are in `sensor.model`.
+    pub sensor_model: &'static str,
     /// Number of pair poses.
     pub poses: usize,
     /// Number of registered echoes.
@@ -460,6 +463,7 @@ pub fn summary(set: &EchoSet) -> ScenarioSummary {
         planner: s.planner.short_name().to_string(),
         planner_detail: s.planner,
         seed: s.seed,
+        sensor_model: s.sensor.model.name(),
         poses: s.poses.len(),
         echoes: set.echoes.len(),
         missed_firings: set.missed_firings(),

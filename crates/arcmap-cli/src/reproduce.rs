@@ -53,6 +53,11 @@ pub struct ReproduceArgs {
     /// if missing (its parent must exist).
     #[arg(long, default_value = "reproduction")]
     pub out: PathBuf,
+    /// The sensor's geometric model. Default: thesis, the raster model the
+    /// thesis's tables were measured with; exact is arcmap's specular
+    /// geometry.
+    #[arg(long, value_enum, default_value_t = crate::SensorChoice::Thesis)]
+    pub sensor: crate::SensorChoice,
 }
 
 /// One of the eight scenarios: a built-in world and a planner.
@@ -285,11 +290,13 @@ struct ScenarioReport {
 #[derive(Debug, Serialize)]
 struct Report {
     arcmap_version: &'static str,
+    /// The sensor's geometric model (`exact` or `thesis`).
+    sensor: &'static str,
     seeds: Vec<u64>,
     scenarios: Vec<ScenarioReport>,
 }
 
-fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64) -> Report {
+fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64, sensor: &SensorParams) -> Report {
     let scenarios = defs
         .iter()
         .enumerate()
@@ -339,6 +346,7 @@ fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64) -> Report {
         .collect();
     Report {
         arcmap_version: arcmap_core::VERSION,
+        sensor: sensor.model.name(),
         seeds: (0..seeds).collect(),
         scenarios,
     }
@@ -414,10 +422,11 @@ fn tables(report: &Report) -> String {
     let seeds = report.seeds.len();
     md.push_str("# arcmap reproduce: the thesis's tables beside arcmap's\n\n");
     md.push_str(&format!(
-        "arcmap {}, {} seed{} (0..{}). Each cell: arcmap's figure{} (the thesis's in brackets). \
+        "arcmap {}, sensor model `{}`, {} seed{} (0..{}). Each cell: arcmap's figure{} (the thesis's in brackets). \
          Mean absolute error in pixels (1 cm cells), fill ratio in percent, CPU time: arcmap \
          in milliseconds (this machine, runs in parallel), the thesis in seconds (MATLAB, P4).\n\n",
         report.arcmap_version,
+        report.sensor,
         seeds,
         if seeds == 1 { "" } else { "s" },
         seeds,
@@ -441,6 +450,21 @@ fn tables(report: &Report) -> String {
         }
         md.push_str("|\n");
     }
+    md.push_str(
+        "\nFirings registered (each pose fires aa, ab, ba and bb; only a first echo is kept):\n\n\
+         | scenario | poses | echoes | share of firings |\n|---|---|---|---|\n",
+    );
+    for sc in &report.scenarios {
+        let firings = 4 * sc.poses;
+        md.push_str(&format!(
+            "| {} | {} | {:.1} | {:.1}% |\n",
+            sc.name,
+            sc.poses,
+            sc.echoes.mean,
+            100.0 * sc.echoes.mean / firings.max(1) as f64
+        ));
+    }
+    md.push('\n');
     let room_tables = [
         (
             "4.1",
@@ -555,7 +579,7 @@ const BATCH: usize = 8;
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     check_out(&args.out)?;
     let dir = output::prepare_out_dir(&args.out)?;
-    let sensor = SensorParams::default();
+    let sensor = args.sensor.params();
     let defs = scenarios(&sensor)?;
     let jobs: Vec<(usize, u64)> = (0..defs.len())
         .flat_map(|s| (0..args.seeds).map(move |seed| (s, seed)))
@@ -609,7 +633,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     if progress {
         eprintln!();
     }
-    let report = summarise(&defs, &runs, args.seeds);
+    let report = summarise(&defs, &runs, args.seeds, &sensor);
     let md = tables(&report);
     output::write_bytes_atomically(&dir.join("tables.md"), md.as_bytes())?;
     let json = serde_json::to_vec_pretty(&report)?;

@@ -1,4 +1,5 @@
-//! `arcmap simulate`: run a planner in a world with the thesis's sensor and
+//! `arcmap simulate`: run a planner in a world with the thesis's sensor (its
+//! exact or its raster geometric model, `--sensor`) and
 //! write the echo log (MCAP, see `docs/echo-log.md`).
 //!
 //! Where the log goes: `-o FILE` writes FILE atomically; `-o -` writes to
@@ -32,6 +33,10 @@ pub struct SimulateArgs {
     /// it is not a terminal, else <world>-<planner>-seed<N>.mcap here.
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// The sensor's geometric model: exact (specular reflection off the
+    /// world's segments) or thesis (the thesis's raster model, `sonarPut5`).
+    #[arg(long, value_enum, default_value_t = crate::SensorChoice::Exact)]
+    pub sensor: crate::SensorChoice,
 }
 
 /// Runs `arcmap simulate`.
@@ -61,7 +66,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Target::File(path) = &target {
         check_output_path(path)?;
     }
-    let sensor = arcmap_core::SensorParams::default();
+    let sensor = args.sensor.params();
     let set = arcmap_sim::simulate(&world, &planner, &sensor, args.seed)
         .with_context(|| format!("cannot simulate world '{}'", world.name))?;
     write_target(&target, |w| {

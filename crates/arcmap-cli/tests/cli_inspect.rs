@@ -121,6 +121,7 @@ fn inspect_prints_the_summary() {
     assert_eq!(field(&text, "world"), "box");
     assert_eq!(field(&text, "planner"), "rows");
     assert_eq!(field(&text, "seed"), "7");
+    assert_eq!(field(&text, "sensor model"), "exact");
     assert_eq!(field(&text, "arcmap version"), arcmap_core::VERSION);
     assert_eq!(field(&text, "poses"), "3");
     assert_eq!(field(&text, "echoes"), "9");
@@ -148,11 +149,29 @@ fn inspect_json_has_the_same_numbers() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["world"], "box");
     assert_eq!(v["seed"], 7);
+    assert_eq!(v["sensor_model"], "exact");
     assert_eq!(v["poses"], 3);
     assert_eq!(v["echoes"], 9);
     assert_eq!(v["echoes_per_firing"]["ba"], 2);
     assert_eq!(v["missed_firings"], 3);
     assert!((v["range_m"]["median"].as_f64().unwrap() - 0.9).abs() < 1e-12);
+}
+
+#[test]
+fn inspect_names_the_thesis_sensor_model() {
+    let out = arcmap()
+        .args([
+            "simulate", "--world", "room1", "--sensor", "thesis", "-o", "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.mcap");
+    std::fs::write(&p, &out.stdout).unwrap();
+    let text = arcmap().arg("inspect").arg(&p).output().unwrap();
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert_eq!(field(&text, "sensor model"), "thesis");
 }
 
 #[test]

@@ -270,6 +270,60 @@ fn simulate_pipes_into_process() {
 }
 
 #[test]
+fn thesis_sensor_simulation_pipes_into_dm() {
+    let out = scratch().join("pipe-thesis-dm");
+    let mut sim = Command::new(BIN)
+        .args(["simulate", "--world", "room2", "--sensor", "thesis"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim_out = sim.stdout.take().unwrap();
+    let process = Command::new(BIN)
+        .args(["process", "--method", "dm", "--out", out.to_str().unwrap()])
+        .stdin(Stdio::from(sim_out))
+        .output()
+        .unwrap();
+    assert!(sim.wait().unwrap().success());
+    ok(&process);
+    let r = report(&out);
+    assert_eq!(r["scenario"]["sensor_model"], "thesis");
+    assert_eq!(r["scenario"]["sensor"]["model"]["kind"], "thesis");
+    assert_eq!(
+        r["scenario"]["sensor"]["model"]["perpendicular_tolerance"],
+        10
+    );
+    // The thesis sensor fills room 2's corner lines that the exact one
+    // leaves empty: DM's fill ratio is higher than on the exact log.
+    let thesis_fill = r["methods"][0]["measures"]["fill_pct"].as_f64().unwrap();
+    let exact_dir = scratch().join("exact-room2-dm");
+    let exact_log = scratch().join("room2-exact.mcap");
+    ok(&arcmap(&[
+        "simulate",
+        "--world",
+        "room2",
+        "-o",
+        exact_log.to_str().unwrap(),
+    ]));
+    ok(&arcmap(&[
+        "process",
+        "-i",
+        exact_log.to_str().unwrap(),
+        "--method",
+        "dm",
+        "--out",
+        exact_dir.to_str().unwrap(),
+    ]));
+    let e = report(&exact_dir);
+    assert_eq!(e["scenario"]["sensor_model"], "exact");
+    let exact_fill = e["methods"][0]["measures"]["fill_pct"].as_f64().unwrap();
+    assert!(
+        thesis_fill > exact_fill,
+        "thesis {thesis_fill} vs exact {exact_fill}"
+    );
+    assert!(out.join("dm.png").exists());
+}
+
+#[test]
 fn explicit_stdin_dash_reads_the_log() {
     let out = scratch().join("stdin-dash");
     let mut child = Command::new(BIN)

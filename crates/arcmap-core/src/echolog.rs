@@ -205,6 +205,10 @@ fn scenario_metadata(set: &EchoSet) -> Result<BTreeMap<String, String>, EchoLogE
     m.insert("world".to_string(), s.world.name.clone());
     m.insert("planner".to_string(), s.planner.short_name().to_string());
     m.insert("seed".to_string(), s.seed.to_string());
+    m.insert(
+        "sensor_model".to_string(),
+        s.sensor.model.name().to_string(),
+    );
     m.insert("arcmap_version".to_string(), s.arcmap_version.clone());
     m.insert("pose_count".to_string(), s.poses.len().to_string());
     m.insert("echo_count".to_string(), set.echoes.len().to_string());

@@ -45,7 +45,7 @@ pub use geometry::{Aabb, Point2, Segment, Vector2};
 pub use grid::{GridSpec, VoteGrid};
 pub use map::{BinaryMap, Map, Occupancy, ProcessedMap};
 pub use scenario::{PlannerKind, Scenario};
-pub use sensor::SensorParams;
+pub use sensor::{RasterSensor, SensorModel, SensorParams};
 pub use world::World;
 
 /// The version of arcmap that wrote a log or a report.

@@ -59,6 +59,88 @@ pub struct SensorParams {
     pub threshold: f64,
     /// Time between two firings, seconds; only used to time-stamp echoes.
     pub firing_interval: f64,
+    /// The geometric model under the echo-detection chain: which surfaces
+    /// return an echo and along which path. Logs written before the field
+    /// existed read as [`SensorModel::Exact`].
+    pub model: SensorModel,
+}
+
+/// The geometric model of the simulated sensor. Both feed the same
+/// amplitude, noise and thresholding chain (`pulser`); they differ in which
+/// reflections exist.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SensorModel {
+    /// Exact specular geometry against the world's segments: normal
+    /// incidence (monostatic), equal angles (bistatic), right-angle corners
+    /// as retro-reflectors, occlusion.
+    #[default]
+    Exact,
+    /// The thesis's own raster model (`sonarPut5`, `sonarPut5_d`, `isPerp2`,
+    /// `doesSee`): rays across the beam on a 1 cm raster of the world, each
+    /// ray's first wall cell accepted when the wall extends on both sides
+    /// perpendicular to the ray.
+    Thesis(RasterSensor),
+}
+
+impl SensorModel {
+    /// The model's name on the command line and in reports: `exact` or
+    /// `thesis`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SensorModel::Exact => "exact",
+            SensorModel::Thesis(_) => "thesis",
+        }
+    }
+
+    /// The model named `exact` or `thesis` (the latter with the thesis's
+    /// constants), or `None` for any other name.
+    pub fn by_name(name: &str) -> Option<SensorModel> {
+        match name {
+            "exact" => Some(SensorModel::Exact),
+            "thesis" => Some(SensorModel::Thesis(RasterSensor::default())),
+            _ => None,
+        }
+    }
+}
+
+/// The constants of the thesis's raster sensor model. Defaults are the
+/// printed code's (`sonarPut5`, `isPerp2`, `doesSee`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RasterSensor {
+    /// Edge of a raster cell, metres: the thesis's 1 cm pixel.
+    pub cell_size: f64,
+    /// Angle between two rays of the beam, radians. `sonarPut5` steps
+    /// `0.01/pi*180` over a range in radians, which as printed would cast a
+    /// single ray; 0.01 rad (44 rays over +-12.5 degrees) is the reading
+    /// that gives the thesis's maps.
+    pub ray_step: f64,
+    /// `isPerp2`'s `tol`: a monostatic ray's first wall cell is accepted
+    /// when the cells this many cells away on both sides, perpendicular to
+    /// the ray, are wall too (10).
+    pub perpendicular_tolerance: u32,
+    /// `doesSee`'s `tol`: the same test for a crosstalk (ab, ba) path, on
+    /// both sides perpendicular to the bisector of the two transducers'
+    /// directions to the cell (7).
+    pub crosstalk_tolerance: u32,
+    /// Copy the printed code's sign slip: `isPerp2` and `doesSee` add the
+    /// perpendicular offset to the image row with the wrong sign, which
+    /// mirrors the test for oblique rays. Off by default: with it a port
+    /// lands far from the thesis's tables.
+    pub mirrored_rows: bool,
+}
+
+impl Default for RasterSensor {
+    fn default() -> Self {
+        RasterSensor {
+            cell_size: 0.01,
+            ray_step: 0.01,
+            perpendicular_tolerance: 10,
+            crosstalk_tolerance: 7,
+            mirrored_rows: false,
+        }
+    }
 }
 
 impl Default for SensorParams {
@@ -80,6 +162,7 @@ impl Default for SensorParams {
             noise_std: 5e-3,
             threshold: 2.75e-2,
             firing_interval: 0.05,
+            model: SensorModel::Exact,
         }
     }
 }

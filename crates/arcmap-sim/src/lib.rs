@@ -4,8 +4,11 @@
 //!
 //! - worlds: rooms 1-3 of `draw_room4` ([`rooms`]) and the chapter 3 examples
 //!   ([`examples`]);
-//! - the sensor: a Polaroid 6500 pair with exact specular geometry and the
-//!   Appendix A echo model with simple thresholding ([`sonar`]);
+//! - the sensor: a Polaroid 6500 pair with the Appendix A echo model and
+//!   simple thresholding, under one of two geometric models chosen by
+//!   [`SensorParams::model`]: exact specular geometry ([`sonar`], the
+//!   default) or the thesis's own raster model of `sonarPut5`
+//!   ([`thesis_sonar`]);
 //! - planners: wall following ([`wall_follow`], Appendix B), Voronoi tracing
 //!   ([`voronoi`], section 4.2), and the sweeping rows and angular scanner of
 //!   the examples ([`examples`]).
@@ -16,12 +19,14 @@
 #![warn(missing_docs)]
 
 pub mod examples;
+pub mod interp;
 pub mod rooms;
 pub mod sonar;
+pub mod thesis_sonar;
 pub mod voronoi;
 pub mod wall_follow;
 
-use arcmap_core::{EchoSet, PairPose, PlannerKind, Scenario, SensorParams, World};
+use arcmap_core::{EchoSet, PairPose, PlannerKind, Scenario, SensorModel, SensorParams, World};
 
 /// Why a simulation could not be run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -45,6 +50,9 @@ pub enum SimError {
     /// A sensor parameter is out of range.
     #[error("invalid sensor parameter: {0}")]
     InvalidSensor(String),
+    /// The world cannot be simulated (e.g. its raster would be too large).
+    #[error("invalid world: {0}")]
+    InvalidWorld(String),
 }
 
 /// The built-in worlds.
@@ -129,7 +137,8 @@ pub fn simulate(
     simulate_poses(world, *planner, sensor, seed, poses)
 }
 
-/// Fires the pair at the given poses in `world` and registers the echoes.
+/// Fires the pair at the given poses in `world` and registers the echoes,
+/// with the geometric model `sensor.model` names.
 pub fn simulate_poses(
     world: &World,
     planner: PlannerKind,
@@ -138,7 +147,10 @@ pub fn simulate_poses(
     poses: Vec<PairPose>,
 ) -> Result<EchoSet, SimError> {
     sonar::validate(sensor)?;
-    let echoes = sonar::fire_all(world, sensor, &poses, seed);
+    let echoes = match &sensor.model {
+        SensorModel::Exact => sonar::fire_all(world, sensor, &poses, seed),
+        SensorModel::Thesis(raster) => thesis_sonar::fire_all(world, sensor, raster, &poses, seed)?,
+    };
     Ok(EchoSet {
         scenario: Scenario {
             world: world.clone(),

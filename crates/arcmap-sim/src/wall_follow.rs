@@ -96,6 +96,23 @@ pub struct WallFollowParams {
     pub max_steps: u32,
     /// Measurement poses per step interval (10: the step plus nine between).
     pub interpolation: u32,
+    /// How the poses between steps are made (default: linear).
+    pub pose_interpolation: PoseInterpolation,
+}
+
+/// How [`plan`] turns steps into measurement poses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoseInterpolation {
+    /// Linear, continuous positions and bearings ([`poses_from_steps`]): the
+    /// default, which every documented table was made with.
+    #[default]
+    Linear,
+    /// As `wall_foll_map` does: MATLAB's `interp`, then `fix` to whole
+    /// pixels and degrees ([`matlab_poses_from_steps`]). In room 1 it gives
+    /// 450 poses (the thesis's code: 10 per step) against linear's 441, and
+    /// with the thesis sensor 1754 echoes; its maps score within a few
+    /// tenths of a pixel of linear's (see docs/reproduction.md).
+    Matlab,
 }
 
 impl Default for WallFollowParams {
@@ -113,6 +130,7 @@ impl Default for WallFollowParams {
             min_steps: 10,
             max_steps: 100,
             interpolation: 10,
+            pose_interpolation: PoseInterpolation::Linear,
         }
     }
 }
@@ -277,6 +295,48 @@ pub fn poses_from_steps(steps: &[Step], interpolation: u32, firing_interval: f64
     out
 }
 
+/// The measurement poses along `steps` as `wall_foll_map` makes them:
+/// positions (in the thesis's pixel frame) and bearings (in degrees)
+/// interpolated by MATLAB's `interp(.., m)` ([`crate::interp`]), which
+/// overshoots at turns, then truncated to whole pixels and degrees (`fix`).
+/// `n` steps give `m n` poses; the last `m - 1` lie past the final step, as
+/// `interp` extrapolates them. Pixel (c, r) converts back with the rooms'
+/// convention, its centre at `((c - 0.5) cm, (210.5 - r) cm)` for a world
+/// whose top edge is `top` metres.
+pub fn matlab_poses_from_steps(
+    steps: &[Step],
+    interpolation: u32,
+    firing_interval: f64,
+    top: f64,
+) -> Vec<PairPose> {
+    let m = interpolation.max(1) as usize;
+    let px: Vec<f64> = steps.iter().map(|s| s.position.x * 100.0 + 0.5).collect();
+    let py: Vec<f64> = steps
+        .iter()
+        .map(|s| (top - s.position.y) * 100.0 + 0.5)
+        .collect();
+    let pb: Vec<f64> = steps
+        .iter()
+        .map(|s| (s.heading + FRAC_PI_2).to_degrees())
+        .collect();
+    let (xs, ys, bs) = (
+        crate::interp::interp(&px, m),
+        crate::interp::interp(&py, m),
+        crate::interp::interp(&pb, m),
+    );
+    xs.iter()
+        .zip(&ys)
+        .zip(&bs)
+        .enumerate()
+        .map(|(i, ((x, y), b))| PairPose {
+            id: i as u32,
+            position: Point2::new((x.trunc() - 0.5) / 100.0, top - (y.trunc() - 0.5) / 100.0),
+            bearing: b.trunc().to_radians(),
+            time: i as f64 * 4.0 * firing_interval,
+        })
+        .collect()
+}
+
 /// The wall-following measurement poses in `world` (steps per
 /// `wall_foll2`, interpolated per `wall_foll_map`).
 pub fn plan(
@@ -285,9 +345,15 @@ pub fn plan(
     params: &WallFollowParams,
 ) -> Result<Vec<PairPose>, SimError> {
     let steps = steps(world, sensor, params)?;
-    Ok(poses_from_steps(
-        &steps,
-        params.interpolation,
-        sensor.firing_interval,
-    ))
+    Ok(match params.pose_interpolation {
+        PoseInterpolation::Linear => {
+            poses_from_steps(&steps, params.interpolation, sensor.firing_interval)
+        }
+        PoseInterpolation::Matlab => matlab_poses_from_steps(
+            &steps,
+            params.interpolation,
+            sensor.firing_interval,
+            world.bounds.max.y,
+        ),
+    })
 }
