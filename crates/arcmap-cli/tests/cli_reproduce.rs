@@ -55,6 +55,10 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
     // report.json: 8 entries, each with 5 methods, measures and thesis values.
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    // The thesis's own instrument by default.
+    assert_eq!(report["sensor"], "thesis");
+    assert!(md.contains("sensor model `thesis`"));
+    assert!(md.contains("share of firings"));
     let entries = report["scenarios"].as_array().unwrap();
     assert_eq!(entries.len(), 8);
     for (e, name) in entries.iter().zip(SCENARIOS) {
@@ -121,6 +125,35 @@ fn without_cpu(mut v: serde_json::Value) -> serde_json::Value {
         _ => {}
     }
     v
+}
+
+#[test]
+fn the_exact_sensor_is_one_flag_away_and_changes_the_wall_following_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |sensor: &str| {
+        let out = dir.path().join(sensor);
+        let r = arcmap()
+            .args(["reproduce", "--sensor", sensor, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        v
+    };
+    let (exact, thesis) = (run("exact"), run("thesis"));
+    assert_eq!(exact["sensor"], "exact");
+    assert_eq!(thesis["sensor"], "thesis");
+    // Room 1 with WF: the raster model hears the oblique looks at the
+    // corners, so BU's map fills more of the strips.
+    let bu_fill = |v: &serde_json::Value| {
+        v["scenarios"][2]["methods"][0]["measures"]["fill_pct"]["mean"]
+            .as_f64()
+            .unwrap()
+    };
+    assert_eq!(exact["scenarios"][2]["name"], "room1-wf");
+    assert!(bu_fill(&thesis) > bu_fill(&exact) + 3.0);
 }
 
 #[test]

@@ -57,8 +57,13 @@
 //! stands in, so about 13 of the 60 pairs register echoes (about 53 arcs
 //! of the 240 possible); the thesis's pixel world, whose perpendicularity
 //! test sees facets in every staircase, registered more (its Figure 3.4(b)
-//! is "highly populated"). It is star-shaped about the centre, so each radial line
-//! meets its boundary once.
+//! is "highly populated"). Under the thesis's raster sensor
+//! ([`crate::thesis_sonar`]), where the faces are one pixel wide, about 72
+//! echoes register (30 %; example 1: about 91, 38 %); the thesis's fill
+//! ratios suggest most of its 240 firings returned, so the lost figures'
+//! surfaces were probably thicker or rounder than these designs, which were
+//! not redrawn (docs/reproduction.md). It is star-shaped about the centre,
+//! so each radial line meets its boundary once.
 //!
 //! Pairs ([`angular_scanner`]): 60 pair positions evenly spaced (every 6
 //! degrees, starting at angle 0, counter-clockwise) on the circle of radius
