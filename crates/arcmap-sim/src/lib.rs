@@ -19,8 +19,10 @@
 #![warn(missing_docs)]
 
 pub mod examples;
+pub mod floors;
 pub mod interp;
 pub mod rooms;
+pub mod segment_index;
 pub mod sonar;
 pub mod thesis_sonar;
 pub mod voronoi;

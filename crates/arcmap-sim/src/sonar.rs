@@ -82,6 +82,7 @@
 //! assert!(aa.range() > 0.60 && aa.range() < 0.61);
 //! ```
 
+use crate::segment_index::SegmentIndex;
 use crate::SimError;
 use arcmap_core::geometry::wrap_angle;
 use arcmap_core::{Echo, Firing, PairPose, Point2, Segment, SensorParams, Vector2, World};
@@ -171,19 +172,42 @@ fn angle_off(v: &Vector2, bearing: f64) -> f64 {
     wrap_angle(v.y.atan2(v.x) - bearing)
 }
 
+/// Where occlusion tests look for blocking segments: all of them, or the
+/// candidates a [`SegmentIndex`] finds along the leg. Both give the same
+/// answers; the index only skips segments that cannot block.
+#[derive(Debug, Clone, Copy)]
+pub enum Lookup<'a> {
+    /// Every segment of the world.
+    All,
+    /// The segments registered in the cells the leg crosses.
+    Index(&'a SegmentIndex),
+}
+
 /// Whether the leg from `p` to `q` crosses any segment other than those
 /// whose indices are in `skip`. Touching a segment at the leg's own ends does
 /// not count; passing through another segment's end point does.
 pub fn occluded(segments: &[Segment], p: &Point2, q: &Point2, skip: [usize; 2]) -> bool {
+    occluded_in(segments, Lookup::All, p, q, skip)
+}
+
+/// [`occluded`], looking up candidate segments with `lookup`.
+pub fn occluded_in(
+    segments: &[Segment],
+    lookup: Lookup<'_>,
+    p: &Point2,
+    q: &Point2,
+    skip: [usize; 2],
+) -> bool {
     let d = q - p;
     let dn = d.norm();
     if dn == 0.0 {
         return false;
     }
-    segments.iter().enumerate().any(|(i, s)| {
+    let blocks = |i: usize| {
         if i == skip[0] || i == skip[1] {
             return false;
         }
+        let s = &segments[i];
         let e = s.b - s.a;
         let denom = cross(&d, &e);
         if denom.abs() <= 1e-15 * dn * e.norm() {
@@ -193,7 +217,11 @@ pub fn occluded(segments: &[Segment], p: &Point2, q: &Point2, skip: [usize; 2]) 
         let t = cross(&w, &e) / denom;
         let u = cross(&w, &d) / denom;
         t > LEG_EPS && t < 1.0 - LEG_EPS && (-ON_EPS..=1.0 + ON_EPS).contains(&u)
-    })
+    };
+    match lookup {
+        Lookup::All => (0..segments.len()).any(blocks),
+        Lookup::Index(index) => index.any_along(p, q, |i| blocks(i as usize)),
+    }
 }
 
 /// The monostatic (normal-incidence) echo of the transducer at `transducer`,
@@ -202,6 +230,17 @@ pub fn occluded(segments: &[Segment], p: &Point2, q: &Point2, skip: [usize; 2]) 
 /// perpendicular distance.
 pub fn monostatic_reflection(
     segments: &[Segment],
+    k: usize,
+    transducer: &Point2,
+    bearing: f64,
+    sensor: &SensorParams,
+) -> Option<Reflection> {
+    monostatic_in(segments, Lookup::All, k, transducer, bearing, sensor)
+}
+
+fn monostatic_in(
+    segments: &[Segment],
+    lookup: Lookup<'_>,
     k: usize,
     transducer: &Point2,
     bearing: f64,
@@ -224,7 +263,9 @@ pub fn monostatic_reflection(
         return None;
     }
     let theta = angle_off(&v, bearing);
-    if theta.abs() > sensor.half_beamwidth || occluded(segments, transducer, &foot, [k, k]) {
+    if theta.abs() > sensor.half_beamwidth
+        || occluded_in(segments, lookup, transducer, &foot, [k, k])
+    {
         return None;
     }
     Some(Reflection {
@@ -246,6 +287,26 @@ pub fn monostatic_reflection(
 /// occluded.
 pub fn bistatic_reflection(
     segments: &[Segment],
+    k: usize,
+    transmitter: &Point2,
+    receiver: &Point2,
+    bearing: f64,
+    sensor: &SensorParams,
+) -> Option<Reflection> {
+    bistatic_in(
+        segments,
+        Lookup::All,
+        k,
+        transmitter,
+        receiver,
+        bearing,
+        sensor,
+    )
+}
+
+fn bistatic_in(
+    segments: &[Segment],
+    lookup: Lookup<'_>,
     k: usize,
     transmitter: &Point2,
     receiver: &Point2,
@@ -278,8 +339,8 @@ pub fn bistatic_reflection(
         return None;
     }
     let theta2 = angle_off(&v2, bearing);
-    if occluded(segments, transmitter, &point, [k, k])
-        || occluded(segments, &point, receiver, [k, k])
+    if occluded_in(segments, lookup, transmitter, &point, [k, k])
+        || occluded_in(segments, lookup, &point, receiver, [k, k])
     {
         return None;
     }
@@ -344,6 +405,26 @@ pub fn corner_reflection(
     bearing: f64,
     sensor: &SensorParams,
 ) -> Option<Reflection> {
+    corner_in(
+        segments,
+        Lookup::All,
+        corner,
+        transmitter,
+        receiver,
+        bearing,
+        sensor,
+    )
+}
+
+fn corner_in(
+    segments: &[Segment],
+    lookup: Lookup<'_>,
+    corner: &Corner,
+    transmitter: &Point2,
+    receiver: &Point2,
+    bearing: f64,
+    sensor: &SensorParams,
+) -> Option<Reflection> {
     let v = corner.vertex;
     let [da, db] = corner.dirs;
     // Coordinates in the corner's (arm A, arm B) frame.
@@ -388,9 +469,9 @@ pub fn corner_reflection(
     let v2 = q2 - receiver;
     let theta2 = angle_off(&v2, bearing);
     let skip = corner.arms;
-    if occluded(segments, transmitter, &q1, skip)
-        || occluded(segments, &q1, &q2, skip)
-        || occluded(segments, &q2, receiver, skip)
+    if occluded_in(segments, lookup, transmitter, &q1, skip)
+        || occluded_in(segments, lookup, &q1, &q2, skip)
+        || occluded_in(segments, lookup, &q2, receiver, skip)
     {
         return None;
     }
@@ -588,16 +669,35 @@ pub fn fire(
     seed: u64,
     scratch: &mut Vec<Reflection>,
 ) -> Option<Echo> {
+    let (tx, rx) = firing_transducers(pose, firing, sensor);
+    reflections(segments, corners, &tx, &rx, pose.bearing, sensor, scratch);
+    first_echo(scratch, pose, firing, &tx, &rx, sensor, seed)
+}
+
+/// Transmitter and receiver of `firing` for the pair at `pose`.
+fn firing_transducers(pose: &PairPose, firing: Firing, sensor: &SensorParams) -> (Point2, Point2) {
     let (a, b) = transducers(&pose.position, pose.bearing, sensor.separation);
-    let (tx, rx) = match firing {
+    match firing {
         Firing::Aa => (a, a),
         Firing::Ab => (a, b),
         Firing::Ba => (b, a),
         Firing::Bb => (b, b),
-    };
-    reflections(segments, corners, &tx, &rx, pose.bearing, sensor, scratch);
+    }
+}
+
+/// The registered first echo of a firing whose candidate reflections are
+/// `candidates`, if any sample crosses the threshold.
+fn first_echo(
+    candidates: &[Reflection],
+    pose: &PairPose,
+    firing: Firing,
+    tx: &Point2,
+    rx: &Point2,
+    sensor: &SensorParams,
+    seed: u64,
+) -> Option<Echo> {
     let mut rng = firing_rng(seed, pose.id, firing);
-    let path = thresholded_path(scratch, sensor, &mut rng)?;
+    let path = thresholded_path(candidates, sensor, &mut rng)?;
     if path <= (rx - tx).norm() {
         return None;
     }
@@ -605,8 +705,8 @@ pub fn fire(
         time: pose.time + firing.index() as f64 * sensor.firing_interval,
         pair_id: pose.id,
         firing,
-        transmitter: tx,
-        receiver: rx,
+        transmitter: *tx,
+        receiver: *rx,
         pair_position: pose.position,
         bearing: pose.bearing,
         half_beamwidth: sensor.half_beamwidth,
@@ -614,18 +714,194 @@ pub fn fire(
     })
 }
 
+/// A world's segments prepared for the sensor and the planners: a
+/// [`SegmentIndex`] over them, their right-angle corners, and the corners
+/// each segment is an arm of. Firing through a scene looks only at the
+/// segments whose cells meet the box of the beam's reach and, for
+/// occlusion, those along each leg; it gives exactly the echoes of
+/// [`fire`] over all segments (same reflections in the same order, so the
+/// same bytes), in time that grows with the walls near the pair rather than
+/// with the world.
+#[derive(Debug, Clone)]
+pub struct Scene<'a> {
+    segments: &'a [Segment],
+    corners: Vec<Corner>,
+    index: SegmentIndex,
+    corners_of: Vec<Vec<u32>>,
+}
+
+/// Reusable buffers of [`Scene::fire`].
+#[derive(Debug, Default)]
+pub struct Scratch {
+    reflections: Vec<Reflection>,
+    segments: Vec<u32>,
+    corners: Vec<u32>,
+}
+
+impl<'a> Scene<'a> {
+    /// Prepares `segments` (the index and the corners, once).
+    pub fn new(segments: &'a [Segment]) -> Scene<'a> {
+        let corners = right_angle_corners(segments);
+        let mut corners_of = vec![Vec::new(); segments.len()];
+        for (i, c) in corners.iter().enumerate() {
+            for arm in c.arms {
+                corners_of[arm].push(i as u32);
+            }
+        }
+        Scene {
+            segments,
+            corners,
+            index: SegmentIndex::new(segments),
+            corners_of,
+        }
+    }
+
+    /// The right-angle corners of the scene's segments.
+    pub fn corners(&self) -> &[Corner] {
+        &self.corners
+    }
+
+    /// Every candidate reflection of one firing whose path can be recorded
+    /// (at most `c * (record_length + 2 sample_period)`), in the order of
+    /// [`reflections`]: segments first, then corners, each by index.
+    pub fn reflections(
+        &self,
+        transmitter: &Point2,
+        receiver: &Point2,
+        bearing: f64,
+        sensor: &SensorParams,
+        scratch: &mut Scratch,
+    ) {
+        let Scratch {
+            reflections: out,
+            segments: near,
+            corners: near_corners,
+        } = scratch;
+        out.clear();
+        // A recorded path is at most this long, and its (first) reflection
+        // point lies in the transmitter's beam within that distance.
+        let reach = sensor.speed_of_sound
+            * (sensor.record_length + 2.0 * sensor.sample_period)
+            * (1.0 + 1e-9);
+        let (lo, hi) = sector_box(transmitter, bearing, sensor.half_beamwidth, reach);
+        self.index.in_box(&lo, &hi, near);
+        let lookup = Lookup::Index(&self.index);
+        let mono = transmitter == receiver;
+        for &k in near.iter() {
+            let k = k as usize;
+            let r = if mono {
+                monostatic_in(self.segments, lookup, k, transmitter, bearing, sensor)
+            } else {
+                bistatic_in(
+                    self.segments,
+                    lookup,
+                    k,
+                    transmitter,
+                    receiver,
+                    bearing,
+                    sensor,
+                )
+            };
+            out.extend(r);
+        }
+        near_corners.clear();
+        for &k in near.iter() {
+            near_corners.extend_from_slice(&self.corners_of[k as usize]);
+        }
+        near_corners.sort_unstable();
+        near_corners.dedup();
+        for &c in near_corners.iter() {
+            out.extend(corner_in(
+                self.segments,
+                lookup,
+                &self.corners[c as usize],
+                transmitter,
+                receiver,
+                bearing,
+                sensor,
+            ));
+        }
+    }
+
+    /// [`fire`] through the index.
+    pub fn fire(
+        &self,
+        pose: &PairPose,
+        firing: Firing,
+        sensor: &SensorParams,
+        seed: u64,
+        scratch: &mut Scratch,
+    ) -> Option<Echo> {
+        let (tx, rx) = firing_transducers(pose, firing, sensor);
+        self.reflections(&tx, &rx, pose.bearing, sensor, scratch);
+        first_echo(&scratch.reflections, pose, firing, &tx, &rx, sensor, seed)
+    }
+
+    /// [`ray_hit`] within `reach`: the distance to the first segment the ray
+    /// meets, if it is at most `reach` metres away.
+    pub fn ray_hit(&self, origin: &Point2, angle: f64, reach: f64) -> Option<f64> {
+        let d = Vector2::new(angle.cos(), angle.sin());
+        let end = origin + d * reach;
+        let mut best: Option<f64> = None;
+        self.index.any_along(origin, &end, |i| {
+            if let Some(t) = ray_segment(&self.segments[i as usize], origin, &d) {
+                if best.is_none_or(|b| t < b) {
+                    best = Some(t);
+                }
+            }
+            false
+        });
+        best.filter(|&t| t <= reach)
+    }
+
+    /// [`planner_range`] through the index.
+    pub fn planner_range(
+        &self,
+        position: &Point2,
+        bearing: f64,
+        sensor: &SensorParams,
+    ) -> Option<f64> {
+        let reach = sensor.speed_of_sound * sensor.record_length / 2.0;
+        let per_side = rays_per_side(sensor);
+        (-per_side..=per_side)
+            .filter_map(|k| self.ray_hit(position, bearing + k as f64 * sensor.ray_step, reach))
+            .min_by(f64::total_cmp)
+    }
+}
+
+/// The bounding box of the sector from `apex` over `bearing +- half_angle`
+/// out to `radius`.
+fn sector_box(apex: &Point2, bearing: f64, half_angle: f64, radius: f64) -> (Point2, Point2) {
+    let mut lo = *apex;
+    let mut hi = *apex;
+    let mut add = |a: f64| {
+        let p = apex + Vector2::new(a.cos(), a.sin()) * radius;
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    };
+    add(bearing - half_angle);
+    add(bearing + half_angle);
+    // The axis directions inside the sector reach its extremes.
+    for q in 0..4 {
+        let axis = q as f64 * std::f64::consts::FRAC_PI_2;
+        if wrap_angle(axis - bearing).abs() <= half_angle {
+            add(axis);
+        }
+    }
+    (lo, hi)
+}
+
 /// Fires the pair (aa, ab, ba, bb) at every pose of `poses` in `world`, in
 /// parallel over poses, and returns the registered echoes in pose order and
 /// then firing order. Call [`validate`] on `sensor` first.
 pub fn fire_all(world: &World, sensor: &SensorParams, poses: &[PairPose], seed: u64) -> Vec<Echo> {
-    let segments = &world.segments;
-    let corners = right_angle_corners(segments);
+    let scene = Scene::new(&world.segments);
     let per_pose: Vec<Vec<Echo>> = poses
         .par_iter()
-        .map_init(Vec::new, |scratch, pose| {
+        .map_init(Scratch::default, |scratch, pose| {
             Firing::ALL
                 .iter()
-                .filter_map(|&f| fire(segments, &corners, pose, f, sensor, seed, scratch))
+                .filter_map(|&f| scene.fire(pose, f, sensor, seed, scratch))
                 .collect()
         })
         .collect();
@@ -638,19 +914,33 @@ pub fn ray_hit(segments: &[Segment], origin: &Point2, angle: f64) -> Option<f64>
     let d = Vector2::new(angle.cos(), angle.sin());
     let mut best: Option<f64> = None;
     for s in segments {
-        let e = s.b - s.a;
-        let denom = cross(&d, &e);
-        if denom.abs() <= 1e-15 * e.norm() {
-            continue;
-        }
-        let w = s.a - origin;
-        let t = cross(&w, &e) / denom;
-        let u = cross(&w, &d) / denom;
-        if t > 0.0 && (-ON_EPS..=1.0 + ON_EPS).contains(&u) && best.is_none_or(|b| t < b) {
-            best = Some(t);
+        if let Some(t) = ray_segment(s, origin, &d) {
+            if best.is_none_or(|b| t < b) {
+                best = Some(t);
+            }
         }
     }
     best
+}
+
+/// Where the ray `origin + t d` (t > 0) meets segment `s`, if it does.
+fn ray_segment(s: &Segment, origin: &Point2, d: &Vector2) -> Option<f64> {
+    let e = s.b - s.a;
+    let denom = cross(d, &e);
+    if denom.abs() <= 1e-15 * e.norm() {
+        return None;
+    }
+    let w = s.a - origin;
+    let t = cross(&w, &e) / denom;
+    let u = cross(&w, d) / denom;
+    (t > 0.0 && (-ON_EPS..=1.0 + ON_EPS).contains(&u)).then_some(t)
+}
+
+/// Rays on each side of the line of sight in [`planner_range`].
+fn rays_per_side(sensor: &SensorParams) -> i64 {
+    (sensor.half_beamwidth / sensor.ray_step + 1e-9)
+        .floor()
+        .min(MAX_RAYS_PER_SIDE) as i64
 }
 
 /// The range the planners use (the thesis's missing `sonarPut_d`): the
@@ -666,9 +956,7 @@ pub fn planner_range(
     bearing: f64,
     sensor: &SensorParams,
 ) -> Option<f64> {
-    let per_side = (sensor.half_beamwidth / sensor.ray_step + 1e-9)
-        .floor()
-        .min(MAX_RAYS_PER_SIDE) as i64;
+    let per_side = rays_per_side(sensor);
     let reach = sensor.speed_of_sound * sensor.record_length / 2.0;
     (-per_side..=per_side)
         .filter_map(|k| {

@@ -84,6 +84,7 @@
 //! assert!(aa.range() > 0.61 && aa.range() < 0.618);
 //! ```
 
+use crate::segment_index::clip_to_box;
 use crate::sonar::{
     bistatic_amplitude, firing_rng, monostatic_amplitude, thresholded_path, Reflection,
 };
@@ -308,37 +309,6 @@ fn on_solid_boundaries(world: &World, s: &arcmap_core::Segment, cell: f64) -> bo
                 && p.y <= b.max.y + ON_EPS
         })
     })
-}
-
-/// Clips the segment `p`-`q` to `[0, w] x [0, h]` (Liang and Barsky).
-fn clip_to_box(p: (f64, f64), q: (f64, f64), w: f64, h: f64) -> Option<((f64, f64), (f64, f64))> {
-    let (dx, dy) = (q.0 - p.0, q.1 - p.1);
-    let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
-    for (pk, qk) in [(-dx, p.0), (dx, w - p.0), (-dy, p.1), (dy, h - p.1)] {
-        if pk == 0.0 {
-            if qk < 0.0 {
-                return None;
-            }
-        } else {
-            let t = qk / pk;
-            if pk < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-        }
-    }
-    // NaN coordinates compare as neither and are dropped too.
-    if !matches!(
-        t0.partial_cmp(&t1),
-        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
-    ) {
-        return None;
-    }
-    Some((
-        (p.0 + t0 * dx, p.1 + t0 * dy),
-        (p.0 + t1 * dx, p.1 + t1 * dy),
-    ))
 }
 
 /// One transducer of a pair on the raster, with its rays' first wall cells.

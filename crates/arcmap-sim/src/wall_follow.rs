@@ -30,7 +30,7 @@
 //!   than 10 steps are made, or at the 100-step limit (the code's
 //!   `while step_no < 100`; a lost-wall move may record its three steps past
 //!   it, as in the code).
-//! - **Ranges** come from [`planner_range`] (nearest hit in the beam, no
+//! - **Ranges** come from [`planner_range`](crate::sonar::planner_range) (nearest hit in the beam, no
 //!   noise; see THESIS-NOTES). A look that meets nothing counts as infinitely
 //!   far (`sonarPut_d` would return 0, which `wall_foll2` treats as a miss in
 //!   the first look only).
@@ -61,7 +61,7 @@
 //! assert_eq!(poses.len(), 10 * (steps.len() - 1) + 1);
 //! ```
 
-use crate::sonar::planner_range;
+use crate::sonar::Scene;
 use crate::SimError;
 use arcmap_core::{PairPose, Point2, SensorParams, Vector2, World};
 use std::f64::consts::FRAC_PI_2;
@@ -204,7 +204,8 @@ pub fn steps(
     };
     check(params).map_err(unsupported)?;
     crate::sonar::validate(sensor)?;
-    let range = |p: &Point2, b: f64| planner_range(world, p, b, sensor).unwrap_or(f64::INFINITY);
+    let scene = Scene::new(&world.segments);
+    let range = |p: &Point2, b: f64| scene.planner_range(p, b, sensor).unwrap_or(f64::INFINITY);
 
     // 1. Initial looks; the first minimum wins (MATLAB's `min`).
     let n = params.initial_looks;
