@@ -6,14 +6,13 @@
 //! (`colormap(gray(255)); image(255-255*map)` in `wall_foll_map`).
 //!
 //! The functions build in-memory images ([`image::ImageBuffer`]) and encode
-//! them ([`encode_png`]); [`write_png`] writes one atomically through
-//! [`crate::output::write_atomically`]. `arcmap reproduce` uses the same
+//! them ([`encode_png`]); the commands write the bytes as part of an output
+//! set ([`crate::output::OutputSet`]). `arcmap reproduce` uses the same
 //! functions, so the pictures of both commands are identical.
 
 use anyhow::Context;
 use arcmap_core::{GridSpec, Map, Occupancy, Point2, ProcessedMap, VoteGrid};
 use image::{GrayImage, ImageBuffer, Luma, Rgb, RgbImage};
-use std::path::Path;
 
 /// A 16-bit grayscale picture.
 pub type Gray16Image = ImageBuffer<Luma<u16>, Vec<u16>>;
@@ -201,19 +200,6 @@ where
     img.write_to(&mut out, image::ImageFormat::Png)
         .context("cannot encode PNG")?;
     Ok(out.into_inner())
-}
-
-/// Encodes `img` as PNG and writes it to `path` atomically (a temporary file
-/// in the same folder, renamed into place), so that a failed run never leaves
-/// half a picture.
-pub fn write_png<P, C>(path: &Path, img: &ImageBuffer<P, C>) -> anyhow::Result<()>
-where
-    P: image::PixelWithColorType,
-    [P::Subpixel]: image::EncodableLayout,
-    C: std::ops::Deref<Target = [P::Subpixel]>,
-{
-    let bytes = encode_png(img)?;
-    crate::output::write_bytes_atomically(path, &bytes)
 }
 
 #[cfg(test)]

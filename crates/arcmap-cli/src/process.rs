@@ -5,10 +5,13 @@
 //! (untimed, as the thesis's `tic` comes after `sonarPut5`), then each
 //! method runs and is timed alone. Defaults are
 //! [`Params::for_scenario`]'s (the thesis's settings for the scenario the log
-//! records); flags override them. Every output is written atomically, and
-//! only after every method has run, so a failed run leaves no half-written
-//! file. The report's fields are documented in `docs/report.md`.
+//! records); flags override them. Nothing is written before every
+//! method has run, and the outputs are written as one set
+//! ([`crate::output::OutputSet`]): a failed or killed run leaves the
+//! previous run's folder or this run's, whole, never a mix. The report's
+//! fields are documented in `docs/report.md`.
 
+use crate::output::{OutputSet, SetFile};
 use crate::picture;
 use anyhow::{bail, Context};
 use arcmap_core::atm::AtmVariant;
@@ -100,28 +103,6 @@ pub fn parse_methods(s: &str) -> anyhow::Result<Vec<Method>> {
         bail!("no method given");
     }
     Ok(out)
-}
-
-/// Checks that `dir` exists or can be created, without creating it yet.
-fn check_out_dir(dir: &Path) -> anyhow::Result<()> {
-    if dir.is_dir() {
-        return Ok(());
-    }
-    if dir.exists() {
-        bail!("output path {} exists and is not a folder", dir.display());
-    }
-    let parent = match dir.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if !parent.is_dir() {
-        bail!(
-            "cannot create output folder {}: its parent {} does not exist",
-            dir.display(),
-            parent.display()
-        );
-    }
-    Ok(())
 }
 
 fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
@@ -306,6 +287,9 @@ pub struct Report {
     pub max_votes: u16,
     /// One entry per method run, in the order vt, mp, dm, atm, bu.
     pub methods: Vec<MethodReport>,
+    /// Every other file of the output set, by name, with its size and
+    /// SHA-256, so that a reader can check that the folder is one whole set.
+    pub files: Vec<SetFile>,
 }
 
 /// One method's entry, from its outcome.
@@ -326,7 +310,7 @@ pub fn method_report(
 /// Runs `arcmap process`.
 pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut methods = parse_methods(&args.method)?;
-    check_out_dir(&args.out)?;
+    crate::output::check_out_dir(&args.out)?;
     let input = read_input(&args)?;
 
     let (prepared, params, set) = match input {
@@ -385,7 +369,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     }
 
     let world = set.as_ref().map(|(s, _)| &s.scenario.world);
-    let report = Report {
+    let mut report = Report {
         schema_version: REPORT_SCHEMA_VERSION,
         arcmap_version: arcmap_core::VERSION,
         input_kind: if set.is_some() {
@@ -412,17 +396,18 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             .iter()
             .map(|o| method_report(o, &params, world))
             .collect(),
+        files: Vec::new(),
     };
 
-    // Everything computed: now write.
-    let out = &crate::output::prepare_out_dir(&args.out)?;
-    picture::write_png(
-        &out.join("votes.png"),
-        &picture::votes_picture(&prepared.votes),
+    // Everything computed: now write, as one set (see `crate::output`).
+    let mut out = OutputSet::begin(&args.out)?;
+    out.add(
+        "votes.png",
+        &picture::encode_png(&picture::votes_picture(&prepared.votes))?,
     )?;
-    picture::write_png(
-        &out.join("votes-view.png"),
-        &picture::votes_view(&prepared.votes),
+    out.add(
+        "votes-view.png",
+        &picture::encode_png(&picture::votes_view(&prepared.votes))?,
     )?;
     let truth = world.map(|w| w.truth_raster(&prepared.spec));
     let poses: Vec<Point2> = set
@@ -430,21 +415,21 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
         .unwrap_or_default();
     for o in &outcomes {
-        picture::write_png(
-            &out.join(format!("{}.png", o.method)),
-            &picture::processed_picture(&o.map),
+        out.add(
+            &format!("{}.png", o.method),
+            &picture::encode_png(&picture::processed_picture(&o.map))?,
         )?;
         if let Some(t) = &truth {
-            picture::write_png(
-                &out.join(format!("{}-overlay.png", o.method)),
-                &picture::processed_overlay(&o.map, Some(t), &poses),
+            out.add(
+                &format!("{}-overlay.png", o.method),
+                &picture::encode_png(&picture::processed_overlay(&o.map, Some(t), &poses))?,
             )?;
         }
     }
+    report.files = out.manifest();
     let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
     json.push(b'\n');
-    crate::output::write_bytes_atomically(&out.join("report.json"), &json)?;
-    Ok(())
+    out.commit(&json)
 }
 
 fn grid_centre(spec: &GridSpec) -> Point2 {

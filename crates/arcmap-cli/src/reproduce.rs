@@ -12,8 +12,13 @@
 //! - `report.json`: one entry per scenario with its name and, per method,
 //!   the measures of `arcmap process` (`metrics::Measures` and `cpu_ms`) as
 //!   mean, standard deviation and per-seed values, and the thesis's values;
+//!   and `files`, every other file with its size and SHA-256;
 //! - `<scenario>.png`: a sheet of the world with the pair positions, the
 //!   arc map and the five maps, labelled (seed 0; see [`crate::sheet`]).
+//!
+//! The files are written as one set ([`output::OutputSet`]), after every
+//! run: a failed or killed reproduction leaves the previous folder or the
+//! new one, whole.
 //!
 //! Each scenario's poses are planned once (the planners are deterministic)
 //! and simulated once per seed. The runs (scenario x seed) are simulated,
@@ -287,6 +292,8 @@ struct Report {
     arcmap_version: &'static str,
     seeds: Vec<u64>,
     scenarios: Vec<ScenarioReport>,
+    /// Every other file of the set with its size and SHA-256.
+    files: Vec<output::SetFile>,
 }
 
 fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64) -> Report {
@@ -341,6 +348,7 @@ fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64) -> Report {
         arcmap_version: arcmap_core::VERSION,
         seeds: (0..seeds).collect(),
         scenarios,
+        files: Vec::new(),
     }
 }
 
@@ -530,31 +538,13 @@ fn tables(report: &Report) -> String {
     md
 }
 
-/// Checks `--out` before any work: its parent must exist.
-fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
-    if let Some(parent) = out.parent() {
-        if !parent.as_os_str().is_empty() && !parent.is_dir() {
-            bail!(
-                "cannot create output folder '{}': its parent '{}' does not exist",
-                out.display(),
-                parent.display()
-            );
-        }
-    }
-    if out.exists() && !out.is_dir() {
-        bail!("output folder '{}' is a file, not a folder", out.display());
-    }
-    Ok(())
-}
-
 /// Runs per batch: staged runs hold their arc maps and DM sub-maps (a few
 /// MB each), so memory stays bounded whatever `--seeds`.
 const BATCH: usize = 8;
 
 /// Runs `arcmap reproduce`.
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
-    check_out(&args.out)?;
-    let dir = output::prepare_out_dir(&args.out)?;
+    output::check_out_dir(&args.out)?;
     let sensor = SensorParams::default();
     let defs = scenarios(&sensor)?;
     let jobs: Vec<(usize, u64)> = (0..defs.len())
@@ -609,24 +599,25 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     if progress {
         eprintln!();
     }
-    let report = summarise(&defs, &runs, args.seeds);
+    let mut report = summarise(&defs, &runs, args.seeds);
     let md = tables(&report);
-    output::write_bytes_atomically(&dir.join("tables.md"), md.as_bytes())?;
-    let json = serde_json::to_vec_pretty(&report)?;
-    output::write_bytes_atomically(&dir.join("report.json"), &json)?;
+    // One set, its report written last (see `crate::output`).
+    let mut out = output::OutputSet::begin(&args.out)?;
     for r in &runs {
         if let Some(png) = &r.png {
-            let path = dir.join(format!("{}.png", defs[r.scenario].name));
-            output::write_bytes_atomically(&path, png)?;
+            out.add(&format!("{}.png", defs[r.scenario].name), png)?;
         }
     }
+    out.add("tables.md", md.as_bytes())?;
+    report.files = out.manifest();
+    out.commit(&serde_json::to_vec_pretty(&report)?)?;
     let mut stdout = std::io::stdout().lock();
     stdout.write_all(md.as_bytes())?;
     writeln!(
         stdout,
         "\nwrote tables.md, report.json and {} pictures to {}",
         defs.len(),
-        dir.display()
+        args.out.display()
     )?;
     Ok(())
 }
@@ -657,16 +648,5 @@ mod tests {
         for m in METHODS {
             assert_eq!(method_of(m).unwrap().name(), m.to_ascii_lowercase());
         }
-    }
-
-    #[test]
-    fn out_parent_must_exist() {
-        let dir = tempfile::tempdir().unwrap();
-        assert!(check_out(&dir.path().join("new")).is_ok());
-        let e = check_out(&dir.path().join("a").join("b")).unwrap_err();
-        assert!(e.to_string().contains("does not exist"));
-        let file = dir.path().join("f");
-        std::fs::write(&file, b"x").unwrap();
-        assert!(check_out(&file).is_err());
     }
 }

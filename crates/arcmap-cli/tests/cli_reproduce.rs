@@ -73,6 +73,21 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
         }
     }
 
+    // The report lists every other file of the set, with size and checksum.
+    let listed: Vec<&str> = report["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    let mut expected: Vec<String> = SCENARIOS.iter().map(|s| format!("{s}.png")).collect();
+    expected.push("tables.md".into());
+    expected.sort();
+    assert_eq!(listed, expected);
+    let md_entry = &report["files"][expected.len() - 1];
+    assert_eq!(md_entry["bytes"], md.len());
+    assert_eq!(md_entry["sha256"].as_str().unwrap().len(), 64);
+
     // One sheet per scenario, a real PNG.
     for name in SCENARIOS {
         let bytes = std::fs::read(out.join(format!("{name}.png"))).unwrap();
@@ -104,11 +119,15 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
     }
 }
 
-/// The report with every `cpu_ms` removed.
+/// The report with every `cpu_ms` removed, and of the files it lists only
+/// the names: the sheets and tables.md print CPU times, so their sizes and
+/// checksums vary too.
 fn without_cpu(mut v: serde_json::Value) -> serde_json::Value {
     match &mut v {
         serde_json::Value::Object(m) => {
             m.remove("cpu_ms");
+            m.remove("bytes");
+            m.remove("sha256");
             for x in m.values_mut() {
                 *x = without_cpu(x.take());
             }
