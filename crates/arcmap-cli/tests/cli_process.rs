@@ -633,6 +633,53 @@ fn a_missing_output_parent_is_refused() {
 }
 
 #[test]
+fn a_rerun_replaces_its_set_but_a_foreign_folder_is_left_alone() {
+    let log = room1_log().to_str().unwrap();
+    let out = scratch().join("rerun");
+    let run = |m: &str| {
+        ok(&arcmap(&[
+            "process",
+            "-m",
+            m,
+            "-i",
+            log,
+            "--out",
+            out.to_str().unwrap(),
+        ]))
+    };
+    run("vt");
+    run("dm");
+    // The second set in place of the first, not beside it.
+    assert_eq!(
+        files_in(&out),
+        [
+            "dm-overlay.png",
+            "dm.png",
+            "report.json",
+            "votes-view.png",
+            "votes.png"
+        ]
+    );
+
+    std::fs::write(out.join("notes.txt"), b"mine").unwrap();
+    let o = arcmap(&[
+        "process",
+        "-m",
+        "vt",
+        "-i",
+        log,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("holds 'notes.txt'"), "{err}");
+    assert_eq!(std::fs::read(out.join("notes.txt")).unwrap(), b"mine");
+    assert!(out.join("dm.png").exists() && !out.join("vt.png").exists());
+}
+
+#[test]
 fn atm_and_bu_need_an_echo_log() {
     let input = write_votes_png("for-atm.png", 4, 4, |_, _| 1);
     for m in ["atm", "bu"] {
