@@ -515,20 +515,7 @@ impl OutputSet {
             Ok(_) => match exchange(self.tmp.path(), &self.target) {
                 // The old set now has the temporary name; dropping `tmp` removes it.
                 Ok(()) => self.tmp,
-                Err(_) => {
-                    // No atomic swap here: old set aside, then the new one in.
-                    let aside = make_temp(&self.target, true, |b, parent| b.tempdir_in(parent))
-                        .with_context(context)?;
-                    std::fs::rename(&self.target, aside.path()).with_context(context)?;
-                    step();
-                    if let Err(e) = std::fs::rename(self.tmp.path(), &self.target) {
-                        // Put the old set back rather than lose it with `aside`.
-                        let _ = std::fs::rename(aside.keep(), &self.target);
-                        return Err(e).with_context(context);
-                    }
-                    let _ = self.tmp.keep();
-                    aside
-                }
+                Err(_) => swap_by_renames(self.tmp, &self.target).with_context(context)?,
             },
         };
         step();
@@ -536,6 +523,23 @@ impl OutputSet {
         step();
         Ok(())
     }
+}
+
+/// Puts the folder `new` in place of the folder `target` where the
+/// filesystem cannot exchange them: `target` aside first, under a temporary
+/// name (so that the next run removes it if this one is killed), then `new`
+/// in. Returns the old set, removed when dropped.
+fn swap_by_renames(new: tempfile::TempDir, target: &Path) -> std::io::Result<tempfile::TempDir> {
+    let aside = make_temp(target, true, |b, parent| b.tempdir_in(parent))?;
+    std::fs::rename(target, aside.path())?;
+    step();
+    if let Err(e) = std::fs::rename(new.path(), target) {
+        // Put the old set back rather than lose it with `aside`.
+        let _ = std::fs::rename(aside.keep(), target);
+        return Err(e);
+    }
+    let _ = new.keep();
+    Ok(aside)
 }
 
 /// Swaps the names `a` and `b` atomically.
@@ -708,6 +712,22 @@ mod tests {
                 "sha256": "11507a0e2f5e69d5dfa40a62a1bd7b6ee57e6bcd85c67c9b8431b36fff21c437",
             }])
         );
+    }
+
+    #[test]
+    fn without_exchange_the_old_set_goes_aside_then_the_new_one_in() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("out");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join("old.png"), b"old").unwrap();
+        let new = make_temp(&target, true, |b, parent| b.tempdir_in(parent)).unwrap();
+        std::fs::write(new.path().join("new.png"), b"new").unwrap();
+        let old = swap_by_renames(new, &target).unwrap();
+        assert_eq!(names_in(&target), vec!["new.png"]);
+        assert_eq!(names_in(old.path()), vec!["old.png"]);
+        assert!(temp_owner(&old.path().file_name().unwrap().to_string_lossy()).is_some());
+        drop(old);
+        assert_eq!(names_in(dir.path()), vec!["out"]);
     }
 
     #[test]
