@@ -391,6 +391,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         arcs: set.as_ref().map(|_| {
             serde_json::json!({
                 "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
+                "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
                 "count": prepared.arcs.len(),
             })
         }),

@@ -19,12 +19,28 @@ pub struct ArcOptions {
     /// half-beamwidth; the default follows the code, which made the thesis's
     /// maps. `None`: use the echo's half-beamwidth.
     pub bistatic_half_span: Option<f64>,
+    /// `sonarPut5`'s drawing clamp, for reproducing the thesis's arc maps.
+    /// It plots each arc point at `median([X+250, x, 1])`,
+    /// `median([Y+250, y, 1])` in a picture padded to `X+500 x Y+500`, so
+    /// the upper bounds stop at the room's last column and bottom row, not
+    /// at the picture's: a point right of the room lands on the room's
+    /// rightmost column, a point below it on the room's bottom row (the left
+    /// and top clamps are the picture's own edges). `Some(c)` copies that:
+    /// cells right of the last column left of `c.x` are moved onto it,
+    /// cells below the first row above `c.y` onto that row, and each arc still
+    /// votes once per cell; `c` is the world's lower-right corner (max x,
+    /// min y). Corner arcs that pass just outside a room's right or bottom
+    /// wall then vote on the wall's outer pixels, inside `room_suc`'s right
+    /// and bottom strips, which is how the thesis's maps fill those strips'
+    /// corner lines. `None` (the default): arcs where they are.
+    pub thesis_clamp: Option<crate::geometry::Point2>,
 }
 
 impl Default for ArcOptions {
     fn default() -> Self {
         ArcOptions {
             bistatic_half_span: Some(20_f64.to_radians()),
+            thesis_clamp: None,
         }
     }
 }

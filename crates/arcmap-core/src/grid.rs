@@ -228,7 +228,12 @@ impl VoteGrid {
     /// add nothing.
     pub fn add_echo(&mut self, echo: &crate::echo::Echo, opts: &crate::arc::ArcOptions) {
         if let Some(arc) = crate::arc::Arc::from_echo(echo, opts) {
-            self.add_arc(&arc);
+            SCRATCH.with(|buf| {
+                let mut cells = buf.borrow_mut();
+                cells.clear();
+                crate::raster::rasterize_arc_with(&arc, &self.spec, opts, &mut cells);
+                self.add_cells(&cells);
+            });
         }
     }
 
@@ -270,7 +275,7 @@ impl VoteGrid {
                 let mut cells = Vec::with_capacity(chunk.len() * 128);
                 for echo in chunk {
                     if let Some(arc) = crate::arc::Arc::from_echo(echo, opts) {
-                        crate::raster::rasterize_arc(&arc, &spec, &mut cells);
+                        crate::raster::rasterize_arc_with(&arc, &spec, opts, &mut cells);
                     }
                 }
                 cells

@@ -74,7 +74,7 @@
 //! ```
 
 use crate::arc::{Arc, ArcOptions};
-use crate::atm::{self, AtmParams};
+use crate::atm::{self, AtmParams, AtmVariant};
 use crate::bu::{self, BuParams};
 use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
 use crate::echo::{Echo, EchoSet, Firing};
@@ -253,9 +253,34 @@ impl Params {
     /// In every case arcs follow `sonarPut5` ([`ArcOptions::default`]), and
     /// ATM and BU take their modules' defaults, which document their own
     /// choices.
+    ///
+    /// A log simulated with the thesis's own sensor model
+    /// ([`crate::SensorModel::Thesis`], `sonarPut5` ported) is processed as
+    /// the thesis processed its simulations, so that `reproduce` runs the
+    /// thesis's whole pipeline: its arcs get `sonarPut5`'s drawing clamp
+    /// ([`ArcOptions::thesis_clamp`]) at the world's lower-right corner, and
+    /// ATM is the thesis's shared-cell variant
+    /// ([`AtmVariant::ThesisSharedCells`], the method its `sonarATM2`
+    /// sketch describes). An exact-model log (and any real data) gets arcs
+    /// as they are and the published ATM.
     pub fn for_scenario(scenario: &Scenario) -> Params {
+        let thesis_pipeline = matches!(scenario.sensor.model, crate::SensorModel::Thesis(_));
+        let thesis_clamp = thesis_pipeline.then(|| {
+            crate::geometry::Point2::new(scenario.world.bounds.max.x, scenario.world.bounds.min.y)
+        });
+        let atm = if thesis_pipeline {
+            AtmParams {
+                variant: AtmVariant::ThesisSharedCells,
+                ..AtmParams::default()
+            }
+        } else {
+            AtmParams::default()
+        };
         let indoor = Params {
-            arcs: ArcOptions::default(),
+            arcs: ArcOptions {
+                thesis_clamp,
+                ..ArcOptions::default()
+            },
             vt_threshold: vt::INDOOR_THRESHOLD,
             mp: MpParams {
                 op: MpOp::Thin,
@@ -265,7 +290,7 @@ impl Params {
                 layout: DmLayout::Groups,
                 post_passes: 0,
             },
-            atm: AtmParams::default(),
+            atm,
             bu: BuParams::default(),
         };
         let opening = MpParams {
@@ -566,6 +591,28 @@ mod tests {
 
     fn spec_of(set: &EchoSet) -> GridSpec {
         GridSpec::around(&set.scenario.world.bounds, 0.3, 0.01).unwrap()
+    }
+
+    #[test]
+    fn thesis_model_logs_get_the_thesis_drawing_and_atm() {
+        let mut set = square_room();
+        let exact = Params::for_scenario(&set.scenario);
+        assert_eq!(exact.arcs.thesis_clamp, None);
+        assert_eq!(exact.atm.variant, AtmVariant::Published);
+        set.scenario.sensor.model =
+            crate::SensorModel::Thesis(crate::sensor::RasterSensor::default());
+        let thesis = Params::for_scenario(&set.scenario);
+        assert_eq!(thesis.arcs.thesis_clamp, Some(Point2::new(2.0, 0.0)));
+        assert_eq!(thesis.atm.variant, AtmVariant::ThesisSharedCells);
+        // Everything else is the same.
+        assert_eq!(
+            Params {
+                arcs: exact.arcs,
+                atm: exact.atm,
+                ..thesis
+            },
+            exact
+        );
     }
 
     #[test]

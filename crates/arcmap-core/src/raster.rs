@@ -312,6 +312,41 @@ fn dedup_keep_first(out: &mut Vec<usize>, from: usize) {
     });
 }
 
+/// [`rasterize_arc`], then `opts`'s drawing clamp
+/// ([`crate::arc::ArcOptions::thesis_clamp`]) on the cells it added: moved
+/// cells that meet others already listed are listed once.
+pub fn rasterize_arc_with(
+    arc: &Arc,
+    spec: &GridSpec,
+    opts: &crate::arc::ArcOptions,
+    out: &mut Vec<usize>,
+) {
+    let start = out.len();
+    rasterize_arc(arc, spec, out);
+    let Some(corner) = opts.thesis_clamp else {
+        return;
+    };
+    // The last column left of corner.x and the first row above corner.y
+    // (the room's own outer pixels, not the ones beyond its edge).
+    let half = spec.resolution / 2.0;
+    let inner = crate::geometry::Point2::new(corner.x - half, corner.y + half);
+    let (max_col, min_row) = spec.clamped_cell(&inner);
+    let mut moved = false;
+    for cell in &mut out[start..] {
+        let (col, row) = (*cell % spec.width, *cell / spec.width);
+        if col > max_col || row < min_row {
+            *cell = spec.index(col.min(max_col), row.max(min_row));
+            moved = true;
+        }
+    }
+    if moved {
+        out[start..].sort_unstable();
+        let mut tail = out.split_off(start);
+        tail.dedup();
+        out.extend(tail);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -378,6 +413,47 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn the_thesis_clamp_moves_cells_past_the_corner_onto_the_last_column_and_row() {
+        // A 100 x 100 grid of 1 cm; the "room" ends at x = 0.6 and starts at
+        // y = 0.3. A quarter circle about (0.45, 0.45) of radius 0.3 from
+        // -90 to 0 degrees leaves the room to the right and below.
+        let g = spec(100, 100);
+        let arc = Arc {
+            centre: Point2::new(0.45, 0.45),
+            a: 0.3,
+            b: 0.3,
+            axis: 0.0,
+            start: -std::f64::consts::FRAC_PI_2,
+            end: 0.0,
+        };
+        let mut plain = Vec::new();
+        rasterize_arc(&arc, &g, &mut plain);
+        let opts = crate::arc::ArcOptions {
+            thesis_clamp: Some(Point2::new(0.6, 0.3)),
+            ..Default::default()
+        };
+        let mut clamped = Vec::new();
+        rasterize_arc_with(&arc, &g, &opts, &mut clamped);
+        let cells: HashSet<(usize, usize)> = clamped.iter().map(|&i| (i % 100, i / 100)).collect();
+        // Once per cell, and nothing right of column 59 or below row 30.
+        assert_eq!(cells.len(), clamped.len());
+        assert!(cells.iter().all(|&(c, r)| c <= 59 && r >= 30), "{cells:?}");
+        // Every plain cell inside the room is kept; the rest land on the
+        // room's last column or bottom row.
+        for &i in &plain {
+            let (c, r) = (i % 100, i / 100);
+            let want = (c.min(59), r.max(30));
+            assert!(cells.contains(&want), "({c}, {r}) -> {want:?} missing");
+        }
+        assert!(cells.iter().any(|&(c, _)| c == 59));
+        assert!(cells.iter().any(|&(_, r)| r == 30));
+        // Without a clamp the two rasterizations agree.
+        let mut unclamped = Vec::new();
+        rasterize_arc_with(&arc, &g, &crate::arc::ArcOptions::default(), &mut unclamped);
+        assert_eq!(unclamped, plain);
     }
 
     #[test]

@@ -69,6 +69,16 @@
 //! The planners are not affected: their range is geometric in both models
 //! (see [`crate::sonar::planner_range`]).
 //!
+//! `sonarPut5` also draws the arcs, and its drawing has a quirk that matters
+//! as much as the rays: every plotted point is clamped to the room's last
+//! column and bottom row (`median([X+250, x, 1])` in a picture `X+500`
+//! wide). Drawing belongs to the processors, so it is not here: a log made
+//! with this model carries [`arcmap_core::SensorModel::Thesis`], and
+//! `arcmap_core::process::Params::for_scenario` then draws its arcs with
+//! that clamp and runs the thesis's ATM variant, so that processing the log
+//! gives the thesis's maps (docs/reproduction.md measures what each part
+//! does).
+//!
 //! ```
 //! use arcmap_core::{Firing, PairPose, Point2, RasterSensor, SensorModel, SensorParams};
 //! use arcmap_sim::{rooms::room, thesis_sonar};
