@@ -241,23 +241,36 @@ fn flags_override_the_defaults() {
     assert!(!out.join("dm.png").exists());
 }
 
-#[test]
-fn simulate_pipes_into_process() {
-    let out = scratch().join("pipe-atm");
+/// `arcmap simulate ARGS | arcmap process --method METHOD --out OUT` through
+/// a real pipe; returns the report.
+fn simulate_into_process(sim_args: &[&str], method: &str, out: &Path) -> Value {
     let mut sim = Command::new(BIN)
-        .args(["simulate", "--world", "room1", "--planner", "wf"])
+        .arg("simulate")
+        .args(sim_args)
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
     let sim_out = sim.stdout.take().unwrap();
     let process = Command::new(BIN)
-        .args(["process", "--method", "atm", "--out", out.to_str().unwrap()])
+        .args([
+            "process",
+            "--method",
+            method,
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .stdin(Stdio::from(sim_out))
         .output()
         .unwrap();
     assert!(sim.wait().unwrap().success());
     ok(&process);
-    let r = report(&out);
+    report(out)
+}
+
+#[test]
+fn simulate_pipes_into_process() {
+    let out = scratch().join("pipe-atm");
+    let r = simulate_into_process(&["--world", "room1", "--planner", "wf"], "atm", &out);
     assert_eq!(r["input"], "-");
     assert_eq!(r["methods"][0]["method"], "atm");
     assert!(out.join("atm.png").exists() && out.join("atm-overlay.png").exists());
@@ -272,20 +285,7 @@ fn simulate_pipes_into_process() {
 #[test]
 fn thesis_sensor_simulation_pipes_into_dm() {
     let out = scratch().join("pipe-thesis-dm");
-    let mut sim = Command::new(BIN)
-        .args(["simulate", "--world", "room2", "--sensor", "thesis"])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let sim_out = sim.stdout.take().unwrap();
-    let process = Command::new(BIN)
-        .args(["process", "--method", "dm", "--out", out.to_str().unwrap()])
-        .stdin(Stdio::from(sim_out))
-        .output()
-        .unwrap();
-    assert!(sim.wait().unwrap().success());
-    ok(&process);
-    let r = report(&out);
+    let r = simulate_into_process(&["--world", "room2", "--sensor", "thesis"], "dm", &out);
     assert_eq!(r["scenario"]["sensor_model"], "thesis");
     assert_eq!(r["scenario"]["sensor"]["model"]["kind"], "thesis");
     assert_eq!(

@@ -148,47 +148,67 @@ impl SegmentIndex {
 
     /// Visits the cells the segment `a`-`b` crosses, clipped to the grid, in
     /// order from `a`, until `visit` returns true; returns whether it did.
-    fn walk(&self, a: &Point2, b: &Point2, mut visit: impl FnMut(usize, usize) -> bool) -> bool {
-        let (cols, rows) = (self.cols as f64, self.rows as f64);
-        let Some(((x0, y0), (x1, y1))) =
-            clip_to_box(self.to_cells(a), self.to_cells(b), cols, rows)
-        else {
-            return false;
-        };
-        let cell = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
-        let (mut c, mut r) = (cell(x0, self.cols), cell(y0, self.rows));
-        let (c_end, r_end) = (cell(x1, self.cols), cell(y1, self.rows));
-        let axis = |d: f64, v0: f64, i: usize| -> (isize, f64, f64) {
-            if d > 0.0 {
-                (1, ((i + 1) as f64 - v0) / d, 1.0 / d)
-            } else if d < 0.0 {
-                (-1, (i as f64 - v0) / d, -1.0 / d)
-            } else {
-                (0, f64::INFINITY, f64::INFINITY)
-            }
-        };
-        let (step_c, mut t_c, dt_c) = axis(x1 - x0, x0, c);
-        let (step_r, mut t_r, dt_r) = axis(y1 - y0, y0, r);
+    fn walk(&self, a: &Point2, b: &Point2, visit: impl FnMut(usize, usize) -> bool) -> bool {
+        walk_cells(
+            self.to_cells(a),
+            self.to_cells(b),
+            self.cols,
+            self.rows,
+            visit,
+        )
+    }
+}
+
+/// Visits the cells of a `cols x rows` grid that the segment from `p` to
+/// `q` (in cell units: cell (c, r) is `[c, c+1) x [r, r+1)`) crosses,
+/// clipped to the grid, in order from `p` (Amanatides and Woo's traversal),
+/// until `visit` returns true; returns whether it did.
+pub(crate) fn walk_cells(
+    p: (f64, f64),
+    q: (f64, f64),
+    cols: usize,
+    rows: usize,
+    mut visit: impl FnMut(usize, usize) -> bool,
+) -> bool {
+    if cols == 0 || rows == 0 {
+        return false;
+    }
+    let Some(((x0, y0), (x1, y1))) = clip_to_box(p, q, cols as f64, rows as f64) else {
+        return false;
+    };
+    let cell = |v: f64, n: usize| (v.floor().max(0.0) as usize).min(n - 1);
+    let (mut c, mut r) = (cell(x0, cols), cell(y0, rows));
+    let (c_end, r_end) = (cell(x1, cols), cell(y1, rows));
+    let axis = |d: f64, v0: f64, i: usize| -> (isize, f64, f64) {
+        if d > 0.0 {
+            (1, ((i + 1) as f64 - v0) / d, 1.0 / d)
+        } else if d < 0.0 {
+            (-1, (i as f64 - v0) / d, -1.0 / d)
+        } else {
+            (0, f64::INFINITY, f64::INFINITY)
+        }
+    };
+    let (step_c, mut t_c, dt_c) = axis(x1 - x0, x0, c);
+    let (step_r, mut t_r, dt_r) = axis(y1 - y0, y0, r);
+    if visit(c, r) {
+        return true;
+    }
+    // Rounding may leave the walk a step short of the end cell: the count
+    // bounds it (the index's dilation covers the difference).
+    let steps = c.abs_diff(c_end) + r.abs_diff(r_end);
+    for _ in 0..steps {
+        if t_c < t_r {
+            c = c.saturating_add_signed(step_c).min(cols - 1);
+            t_c += dt_c;
+        } else {
+            r = r.saturating_add_signed(step_r).min(rows - 1);
+            t_r += dt_r;
+        }
         if visit(c, r) {
             return true;
         }
-        // Rounding may leave the walk a step short of the end cell: the
-        // count bounds it, and the index's dilation covers the difference.
-        let steps = c.abs_diff(c_end) + r.abs_diff(r_end);
-        for _ in 0..steps {
-            if t_c < t_r {
-                c = c.saturating_add_signed(step_c).min(self.cols - 1);
-                t_c += dt_c;
-            } else {
-                r = r.saturating_add_signed(step_r).min(self.rows - 1);
-                t_r += dt_r;
-            }
-            if visit(c, r) {
-                return true;
-            }
-        }
-        false
     }
+    false
 }
 
 /// Clips the segment `p`-`q` to `[0, w] x [0, h]` (Liang and Barsky); `None`

@@ -94,7 +94,7 @@
 //! assert!(aa.range() > 0.61 && aa.range() < 0.618);
 //! ```
 
-use crate::segment_index::clip_to_box;
+use crate::segment_index::walk_cells;
 use crate::sonar::{
     bistatic_amplitude, firing_rng, monostatic_amplitude, thresholded_path, Reflection,
 };
@@ -242,38 +242,13 @@ impl WallRaster {
                 (p.y - self.origin.y) / self.cell,
             )
         };
-        let Some(((x0, y0), (x1, y1))) =
-            clip_to_box(to_cells(a), to_cells(b), self.cols as f64, self.rows as f64)
-        else {
-            return;
-        };
-        let cell = |v: f64, n: i64| (v.floor() as i64).clamp(0, n - 1);
-        let (mut c, mut r) = (cell(x0, self.cols), cell(y0, self.rows));
-        let (c_end, r_end) = (cell(x1, self.cols), cell(y1, self.rows));
-        let (dx, dy) = (x1 - x0, y1 - y0);
-        let axis = |d: f64, v0: f64, i: i64| -> (i64, f64, f64) {
-            if d > 0.0 {
-                (1, ((i + 1) as f64 - v0) / d, 1.0 / d)
-            } else if d < 0.0 {
-                (-1, (i as f64 - v0) / d, -1.0 / d)
-            } else {
-                (0, f64::INFINITY, f64::INFINITY)
-            }
-        };
-        let (step_c, mut t_c, dt_c) = axis(dx, x0, c);
-        let (step_r, mut t_r, dt_r) = axis(dy, y0, r);
-        // Rounding may miss the end cell by one step: the count bounds the
-        // walk whatever happens.
-        let steps = (c_end - c).abs() + (r_end - r).abs();
-        self.set(c, r);
-        for _ in 0..steps {
-            if t_c < t_r {
-                c += step_c;
-                t_c += dt_c;
-            } else {
-                r += step_r;
-                t_r += dt_r;
-            }
+        let (from, to) = (to_cells(a), to_cells(b));
+        let mut cells = Vec::new();
+        walk_cells(from, to, self.cols as usize, self.rows as usize, |c, r| {
+            cells.push((c as i64, r as i64));
+            false
+        });
+        for (c, r) in cells {
             self.set(c, r);
         }
     }
