@@ -45,6 +45,29 @@
 //! with the true profile's, as `room_suc` does for the rooms' floors and
 //! ceilings.
 //!
+//! **Echo yield, and a redesign that was tried.** Under the thesis's raster
+//! sensor ([`crate::thesis_sonar`]) this profile returns about 91 of the 240
+//! firings (38 %; exact sensor 55), while the thesis's example-1 fill
+//! ratios (73-94 %) imply that most of its firings returned. The design is
+//! the cause: a trough under the same rows,
+//! `docs/worlds/example1-trough.json` (a flat bottom at y = 1.0 m from
+//! x = 1.6 to 6.4 m, end walls of 45 then 60 degrees up to y = 2.09 m at
+//! x = 0.8 and 7.2 m; the outer pairs lean 60 degrees inwards and meet the
+//! far end wall at normal incidence), returns 152 (63 %; exact 94); its
+//! fill ratios (5 seeds: VT 80.8, MP 84.2, DM 93.8, BU 100, ATM 40.6 %)
+//! meet the thesis's for VT and DM (77.3, 94.0) and pass them for MP, BU
+//! and ATM (72.7, 86.4, 13.2). It is not
+//! made the built-in example 1, for two reasons written down here so that
+//! the choice can be revisited: its strip must be 170 cells tall, so that
+//! `room_suc`'s charge for an empty column (its true index from the top)
+//! grows and the sparse methods' errors move further from the thesis's
+//! (ATM 73.5 px against 6.9, a figure at 13 % fill that implies the
+//! thesis's example scoring did not charge empty columns as `room_suc`
+//! does); and the text describes the profile only as "piece-wise linear",
+//! so a shape chosen for its yield is no closer to the lost Figure 3.2
+//! than this one. Simulate it with
+//! `arcmap simulate --world docs/worlds/example1-trough.json --planner rows --sensor thesis`.
+//!
 //! # Example 2: an angular scanner
 //!
 //! World: the same 8 x 6 m frame. The object is a ten-sided polygon

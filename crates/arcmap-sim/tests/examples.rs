@@ -168,3 +168,33 @@ fn the_planners_refuse_worlds_too_small_for_them() {
     assert!(examples::sweeping_rows(&small, &SensorParams::default()).is_err());
     assert!(examples::angular_scanner(&small, &SensorParams::default(), EXAMPLE2_CENTRE).is_err());
 }
+
+/// The trough of docs/worlds/example1-trough.json (flat bottom, 45 and 60
+/// degree end walls) under the same rows: with the thesis's raster sensor
+/// most firings return, as the thesis's example-1 fill ratios imply, where
+/// example 1's own profile returns well under half. So the design, not the
+/// sensor port, is what keeps Table 3.1's example-1 yield low (see the
+/// module docs of `arcmap_sim::examples`).
+#[test]
+fn a_trough_profile_returns_most_firings_under_the_thesis_sensor() {
+    use arcmap_core::{RasterSensor, SensorModel};
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/worlds/example1-trough.json"
+    );
+    let trough = arcmap_sim::rooms::load_world(path).unwrap();
+    let thesis = SensorParams {
+        model: SensorModel::Thesis(RasterSensor::default()),
+        ..Default::default()
+    };
+    let rows = PlannerKind::SweepingRows;
+    let yield_of = |w: &arcmap_core::World| {
+        arcmap_sim::simulate(w, &rows, &thesis, 0)
+            .unwrap()
+            .echoes
+            .len()
+    };
+    let (t, e) = (yield_of(&trough), yield_of(&examples::example1()));
+    assert!(t * 100 >= 60 * 240, "trough: {t} of 240");
+    assert!(e * 100 < 45 * 240, "example 1: {e} of 240");
+}
