@@ -103,10 +103,12 @@ pub fn summarise(set: &EchoSet) -> Summary {
     }
 }
 
-/// The summary as aligned text, one fact per line.
+/// The summary as aligned text, one fact per line (control characters in
+/// names from the log escaped; `--json` carries them as JSON escapes).
 pub fn render_text(source: &str, s: &Summary) -> String {
     let mut out = String::new();
-    let mut line = |k: &str, v: String| out.push_str(&format!("{k:<16}{v}\n"));
+    let mut line =
+        |k: &str, v: String| out.push_str(&format!("{k:<16}{}\n", crate::text::printable(&v)));
     line("log", source.to_string());
     line("world", s.world.clone());
     line("planner", s.planner.clone());

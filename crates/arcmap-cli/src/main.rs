@@ -11,6 +11,7 @@ mod process;
 mod reproduce;
 mod sheet;
 mod simulate;
+mod text;
 
 /// The sensor's geometric model, as `--sensor` names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -62,7 +63,10 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) => usage_error(err),
+    };
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),
@@ -75,9 +79,47 @@ fn main() {
         if is_broken_pipe(&err) {
             std::process::exit(0);
         }
-        // One line: the context chain joined with ": ".
-        eprintln!("arcmap: error: {err:#}");
+        // One line: the context chain joined with ": ", with any control
+        // characters from input (names in a log, a world file) escaped.
+        eprintln!("arcmap: error: {}", text::printable(&format!("{err:#}")));
         std::process::exit(1);
+    }
+}
+
+/// Help and version go to standard output with exit 0; a bad command line
+/// is one `arcmap: error: ...` line on stderr and exit 1, like every other
+/// error (clap's own format is several lines and exit 2).
+fn usage_error(err: clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    match err.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = err.print();
+            std::process::exit(0);
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // `arcmap` alone: the help is the useful answer, on stderr.
+            let _ = err.print();
+            std::process::exit(1);
+        }
+        _ => {
+            // The message is the first paragraph (e.g. "the following
+            // required arguments were not provided:" and the list), before
+            // clap's usage and tips.
+            let rendered = err.render().to_string();
+            let message: Vec<&str> = rendered
+                .lines()
+                .map(str::trim)
+                .skip_while(|l| l.is_empty())
+                .take_while(|l| !l.is_empty() && !l.starts_with("Usage:"))
+                .collect();
+            let message = message.join(" ");
+            let message = message.strip_prefix("error: ").unwrap_or(&message);
+            eprintln!(
+                "arcmap: error: {} (see `arcmap --help`)",
+                text::printable(message)
+            );
+            std::process::exit(1);
+        }
     }
 }
 

@@ -55,7 +55,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         None if std::io::stdout().is_terminal() => {
             let name = format!(
                 "{}-{}-seed{}.mcap",
-                world.name,
+                crate::text::file_name_part(&world.name),
                 planner.short_name(),
                 args.seed
             );

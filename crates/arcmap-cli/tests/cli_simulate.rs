@@ -337,3 +337,54 @@ fn a_reader_that_stops_early_is_not_an_error() {
     assert!(out.stderr.is_empty(), "stderr: {}", stderr_of(&out));
     assert_eq!(&first[..8], b"\x89MCAP0\r\n");
 }
+
+#[test]
+fn bad_command_lines_are_one_error_line_and_exit_1() {
+    for args in [
+        vec!["simulate"],
+        vec!["simulate", "--bogus"],
+        vec!["simulate", "--world", "room1", "--sensor", "nope"],
+        vec!["reproduce", "--seeds", "0"],
+        vec!["frobnicate"],
+    ] {
+        let out = arcmap().args(&args).stdin(Stdio::null()).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = stderr_of(&out);
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("arcmap: error: "), "{args:?}: {err}");
+        assert!(out.stdout.is_empty());
+    }
+    // The missing argument is named on that line.
+    let out = arcmap().arg("simulate").output().unwrap();
+    assert!(stderr_of(&out).contains("--world"));
+    // Help and version are answers, not errors.
+    for flag in ["--help", "--version"] {
+        let out = arcmap().arg(flag).output().unwrap();
+        assert_eq!(out.status.code(), Some(0), "{flag}");
+        assert!(!out.stdout.is_empty());
+    }
+}
+
+#[test]
+fn control_characters_from_input_are_escaped_in_errors() {
+    let out = arcmap()
+        .args(["simulate", "--world", "\u{1b}[2Jroom\u{7}"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr_of(&out);
+    assert!(!err.chars().any(|c| c.is_control() && c != '\n'), "{err:?}");
+    assert!(err.contains("\\u{1b}[2Jroom\\u{7}"), "{err}");
+}
+
+#[test]
+fn a_missing_world_file_names_its_cause_once() {
+    let out = arcmap()
+        .args(["simulate", "--world", "/nonexistent/w.json"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let err = stderr_of(&out);
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+}

@@ -317,7 +317,9 @@ pub fn room(n: u8) -> World {
 #[derive(Debug, thiserror::Error)]
 pub enum WorldFileError {
     /// The file could not be read.
-    #[error("cannot read world file {path}: {source}")]
+    // The cause is the error's source, so a chain printer (anyhow's `{:#}`)
+    // shows it once; it is not repeated in the message.
+    #[error("cannot read world file {path}")]
     Io {
         /// The path given.
         path: String,
@@ -325,7 +327,7 @@ pub enum WorldFileError {
         source: std::io::Error,
     },
     /// The file is not a JSON [`World`].
-    #[error("world file {path} is not a valid world (JSON): {source}")]
+    #[error("world file {path} is not a valid world (JSON)")]
     Json {
         /// The path given.
         path: String,
