@@ -468,6 +468,111 @@ fn eight_bit_votes_pictures_are_read_too() {
     assert_eq!(black_pixels(&out.join("vt.png")).2, vec![(2, 1)]);
 }
 
+/// A grayscale PNG written by hand (stored deflate blocks), so the tests
+/// can make bit depths and sizes no encoder here writes: `rows` are the
+/// filtered scanlines (filter byte first), possibly fewer than `height`.
+fn handmade_png(width: u32, height: u32, bit_depth: u8, rows: &[u8]) -> Vec<u8> {
+    fn crc32(data: &[u8]) -> u32 {
+        let mut crc = 0xffff_ffffu32;
+        for &b in data {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0xedb8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend((data.len() as u32).to_be_bytes());
+        let mut body = kind.to_vec();
+        body.extend_from_slice(data);
+        out.extend(&body);
+        out.extend(crc32(&body).to_be_bytes());
+    }
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend(width.to_be_bytes());
+    ihdr.extend(height.to_be_bytes());
+    ihdr.extend([bit_depth, 0, 0, 0, 0]); // grayscale, deflate, no filter, no interlace
+    chunk(&mut png, b"IHDR", &ihdr);
+    // zlib: header, one stored block, Adler-32.
+    let mut z = vec![0x78, 0x01, 0x01];
+    z.extend((rows.len() as u16).to_le_bytes());
+    z.extend((!(rows.len() as u16)).to_le_bytes());
+    z.extend_from_slice(rows);
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in rows {
+        a = (a + u32::from(x)) % 65521;
+        b = (b + a) % 65521;
+    }
+    z.extend(((b << 16) | a).to_be_bytes());
+    chunk(&mut png, b"IDAT", &z);
+    chunk(&mut png, b"IEND", &[]);
+    png
+}
+
+#[test]
+fn low_bit_depth_and_oversized_pictures_are_refused() {
+    let out = scratch().join("votes-refused");
+    // 8 pixels of 1 bit: the decoder would read a set bit as 255 votes.
+    for (depth, name) in [
+        (1u8, "one-bit.png"),
+        (2, "two-bit.png"),
+        (4, "four-bit.png"),
+    ] {
+        let p = scratch().join(name);
+        std::fs::write(&p, handmade_png(8, 1, depth, &[0, 0x80, 0, 0, 0])).unwrap();
+        fails(
+            &[
+                "process",
+                "--votes",
+                p.to_str().unwrap(),
+                "-m",
+                "vt",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            "8 or 16 bit",
+        );
+    }
+    // A header claiming 20000 x 20000 pixels with almost no data: refused
+    // from the header, before anything of that size is allocated.
+    let p = scratch().join("huge.png");
+    std::fs::write(&p, handmade_png(20_000, 20_000, 8, &[0, 0, 0])).unwrap();
+    fails(
+        &[
+            "process",
+            "--votes",
+            p.to_str().unwrap(),
+            "-m",
+            "vt",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &out,
+        "over the limit",
+    );
+    // The hand-made writer itself makes readable pictures.
+    let p = scratch().join("handmade-8bit.png");
+    std::fs::write(&p, handmade_png(3, 1, 8, &[0, 0, 9, 0])).unwrap();
+    let good = scratch().join("votes-handmade");
+    ok(&arcmap(&[
+        "process",
+        "--votes",
+        p.to_str().unwrap(),
+        "-m",
+        "vt",
+        "--out",
+        good.to_str().unwrap(),
+    ]));
+    assert_eq!(black_pixels(&good.join("vt.png")).2, vec![(1, 0)]);
+}
+
 #[test]
 fn dm_ties_on_a_picture_go_to_the_leftmost_or_topmost_cell() {
     // Every cell has 5 votes: each row (or column) is one long tie.
