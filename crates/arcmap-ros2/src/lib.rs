@@ -3,7 +3,7 @@
 //!
 //! A ROS 2 bag (`ros2 bag record -s mcap`) is an MCAP file, usually with
 //! zstd or lz4 chunks, of CDR-encoded messages with `ros2msg` schemas.
-//! The import (next) reads every `sensor_msgs/msg/Range` topic (or those
+//! [`import_file`] reads every `sensor_msgs/msg/Range` topic (or those
 //! chosen), the transforms of `/tf` and `/tf_static` (or, without dynamic
 //! TF, `nav_msgs/msg/Odometry` plus the static transforms), and makes each
 //! valid reading a monostatic echo at the sensor's pose at the reading's
@@ -18,14 +18,31 @@
 //! REP-117's readings (+inf no return, -inf too close, NaN invalid, outside
 //! `[min_range, max_range]` a miss), non-ultrasound readings, readings with
 //! an unusable field of view and readings outside the TF time span are not
-//! echoes; each is counted. The rules are in
+//! echoes; each is counted in [`ImportCounts`]. The rules are in
 //! `docs/ros2.md`.
 //!
 //! CDR is read by a small hand-written reader ([`cdr`]) for these three
 //! fixed messages; it checks every length before it allocates.
 //!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! # let path = std::env::temp_dir().join("arcmap-ros2-doc-missing.mcap");
+//! use arcmap_ros2::{import_file, ImportOptions};
+//! match import_file(&path, &ImportOptions::default()) {
+//!     Ok(import) => eprintln!("{} echoes; {}", import.set.echoes.len(), import.counts),
+//!     Err(e) => eprintln!("cannot import: {e}"),
+//! }
+//! # Ok(())
+//! # }
+//! ```
+
 #![warn(missing_docs)]
 
 pub mod cdr;
+pub mod import;
 pub mod msgs;
 pub mod tf;
+
+pub use import::{
+    import, import_file, Import, ImportCounts, ImportError, ImportOptions, PoseSource, Provenance,
+};
