@@ -181,6 +181,9 @@ pub enum ImportError {
     /// No usable Range channel.
     #[error("no sensor_msgs/Range or arcmap echoes: topics are {}", topic_list(.0))]
     NoRange(Vec<(String, String)>),
+    /// The input is an arcmap echo log already, not a ROS 2 bag.
+    #[error("it is an arcmap echo log already (topic {0}), not a ROS 2 bag: give it to process or inspect as it is")]
+    AlreadyEchoLog(String),
     /// A `--range-topic` that is not a Range topic of the bag.
     #[error("'{topic}' is not a sensor_msgs/msg/Range topic of the bag (Range topics: {})", .range_topics.join(", "))]
     NotARangeTopic {
@@ -190,7 +193,7 @@ pub enum ImportError {
         range_topics: Vec<String>,
     },
     /// A message does not decode.
-    #[error("message {index} on {topic} ({schema}) does not decode: {source}")]
+    #[error("message {index} on {topic} ({schema}) does not decode: {reason}")]
     Decode {
         /// Its topic.
         topic: String,
@@ -198,8 +201,9 @@ pub enum ImportError {
         schema: String,
         /// Its 0-based index among that topic's messages.
         index: usize,
-        /// What is wrong.
-        source: CdrError,
+        /// What is wrong (not a `source`: the message already says it, and
+        /// the CLI prints the whole chain).
+        reason: CdrError,
     },
     /// No fixed frame: the one given, or `odom` and `map`, is not in TF.
     #[error("fixed frame {} is not in TF (frames: {})", .tried.join(" or "), none_if_empty(.frames))]
@@ -210,7 +214,7 @@ pub enum ImportError {
         frames: Vec<String>,
     },
     /// A Range frame that TF cannot place in the fixed frame.
-    #[error("cannot place frame '{frame}' of {topic} in '{fixed}': {source} (TF frames: {})", none_if_empty(.frames))]
+    #[error("cannot place frame '{frame}' of {topic} in '{fixed}': {reason} (TF frames: {})", none_if_empty(.frames))]
     Frame {
         /// The Range's `header.frame_id`.
         frame: String,
@@ -222,7 +226,7 @@ pub enum ImportError {
         frames: Vec<String>,
         /// Unknown frame, loop or separate trees (boxed: keeps the error
         /// small).
-        source: Box<LookupError>,
+        reason: Box<LookupError>,
     },
     /// More echoes than an echo log numbers.
     #[error("too many readings ({0})")]
@@ -332,11 +336,11 @@ impl Collected {
                 };
                 let index = ch.messages;
                 ch.messages += 1;
-                let fail = |source| ImportError::Decode {
+                let fail = |reason| ImportError::Decode {
                     topic: ch.topic.clone(),
                     schema: ch.schema.clone(),
                     index,
-                    source,
+                    reason,
                 };
                 match ch.kind {
                     Kind::Range => {
@@ -484,6 +488,13 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
         .map(|ch| ch.topic.clone())
         .collect();
     if range_topics.is_empty() {
+        if let Some(ch) = c
+            .channels
+            .values()
+            .find(|ch| ch.topic == arcmap_core::echolog::ECHO_TOPIC)
+        {
+            return Err(ImportError::AlreadyEchoLog(ch.topic.clone()));
+        }
         let topics: BTreeSet<(String, String)> = c
             .channels
             .values()
@@ -582,7 +593,7 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
                     topic: topic.clone(),
                     fixed: fixed.clone(),
                     frames: frames(),
-                    source: Box::new(source),
+                    reason: Box::new(source),
                 })?;
             checked.insert(frame);
         }
@@ -598,7 +609,7 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
                     topic: topic.clone(),
                     fixed: fixed.clone(),
                     frames: frames(),
-                    source: Box::new(source),
+                    reason: Box::new(source),
                 })
             }
         };

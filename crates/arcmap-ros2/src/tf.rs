@@ -122,23 +122,24 @@ fn qmul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
 }
 
 fn slerp(a: [f64; 4], b: [f64; 4], s: f64) -> [f64; 4] {
-    let mut dot: f64 = (0..4).map(|i| a[i] * b[i]).sum();
+    let dot: f64 = (0..4).map(|i| a[i] * b[i]).sum();
     // q and -q are the same rotation: take the short way round.
-    let b = if dot < 0.0 {
-        dot = -dot;
-        b.map(|v| -v)
-    } else {
-        b
-    };
-    let (wa, wb) = if dot > 0.9995 {
+    let b = if dot < 0.0 { b.map(|v| -v) } else { b };
+    // The angle between them from |b - a| and |b + a|, which stays accurate
+    // for the small steps between TF samples (acos of the dot does not, and
+    // the usual nlerp shortcut is off by 1e-8 rad there).
+    let norm = |v: [f64; 4]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let diff = norm(std::array::from_fn(|i| b[i] - a[i]));
+    let sum = norm(std::array::from_fn(|i| b[i] + a[i]));
+    let theta = 2.0 * diff.atan2(sum);
+    let (wa, wb) = if theta < 1e-12 {
         (1.0 - s, s)
     } else {
-        let theta = dot.clamp(-1.0, 1.0).acos();
         let sin = theta.sin();
         (((1.0 - s) * theta).sin() / sin, (s * theta).sin() / sin)
     };
     let q: [f64; 4] = std::array::from_fn(|i| wa * a[i] + wb * b[i]);
-    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let n = norm(q);
     q.map(|v| v / n)
 }
 
