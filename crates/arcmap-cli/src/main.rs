@@ -4,6 +4,7 @@
 //! Each subcommand lives in its own module; this file only parses the
 //! command line and turns errors into one line on stderr and a non-zero exit.
 
+mod import;
 mod inspect;
 mod output;
 mod picture;
@@ -53,6 +54,9 @@ struct Cli {
 enum Command {
     /// Simulate a world and planner and write the echo log (MCAP).
     Simulate(simulate::SimulateArgs),
+    /// Import a ROS 2 bag's sonar readings (sensor_msgs/Range + TF) as an
+    /// echo log.
+    Import(import::ImportArgs),
     /// Summarise an echo log.
     Inspect(inspect::InspectArgs),
     /// Process an echo log (or a vote-grid PNG) into maps and a JSON report.
@@ -65,6 +69,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
+        Command::Import(args) => import::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Process(args) => process::run(args),
         Command::Reproduce(args) => reproduce::run(args),

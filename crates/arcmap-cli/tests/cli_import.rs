@@ -1,0 +1,180 @@
+//! End-to-end tests of `arcmap import`: a ROS 2 bag written by the Python
+//! `mcap-ros2-support` writer (tests/python/write_ros2_bag.py) becomes an
+//! echo log that `inspect` and `process` take; the counts go to stderr; each
+//! bad input gives one `arcmap: error:` line, exit 1 and no output file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_arcmap");
+const SCRIPT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../tests/python/write_ros2_bag.py"
+);
+const INSTALL: &str = "python3 -m pip install -r tests/requirements.txt";
+
+fn arcmap(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run arcmap")
+}
+
+fn bag(dir: &Path, scenario: &str) -> PathBuf {
+    let path = dir.join(format!("{scenario}.mcap"));
+    let out = Command::new("python3")
+        .arg(SCRIPT)
+        .arg(scenario)
+        .arg(&path)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run python3 ({e}): this test needs `{INSTALL}`"));
+    assert!(
+        out.status.success(),
+        "write_ros2_bag.py failed (this test needs `{INSTALL}`):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    path
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
+
+/// Runs `arcmap import BAG -o OUT` expecting failure: one error line that
+/// contains `want`, exit 1, no output file.
+fn assert_import_fails(dir: &Path, bag: &Path, want: &str) {
+    let out_path = dir.join("never.mcap");
+    let out = arcmap(&["import", s(bag), "-o", s(&out_path)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("arcmap: error: cannot import '"), "{err}");
+    assert!(err.contains(want), "want {want:?} in {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out_path.exists());
+}
+
+#[test]
+fn a_bag_imports_and_the_log_goes_on_to_inspect_and_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag(dir.path(), "robot");
+    let log = dir.path().join("echoes.mcap");
+    let out = arcmap(&["import", s(&bag), "-o", s(&log)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("arcmap: imported ros2 bag ")
+            && err.contains("(topics /sonar/left, /sonar/right; fixed frame odom; poses from tf)")
+            && err.contains("41 range readings: 36 echoes, 1 +inf (no return), 1 -inf (too close), 1 NaN, 1 outside [min_range, max_range]")
+            && err.contains("1 without a pose"),
+        "{err}"
+    );
+    let set = arcmap_core::echolog::read_echo_set_file(&log).unwrap();
+    assert_eq!(set.echoes.len(), 36);
+    assert!(set.scenario.world.name.starts_with("ros2 bag "));
+
+    let out = arcmap(&["inspect", s(&log), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["echoes"], 36);
+    assert_eq!(v["planner"], "given");
+
+    let maps = dir.path().join("maps");
+    let out = arcmap(&[
+        "process",
+        "-i",
+        s(&log),
+        "--method",
+        "vt,dm",
+        "--out",
+        s(&maps),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(maps.join("dm.png").is_file() && maps.join("vt.png").is_file());
+
+    // Only the chosen topic, in a chosen fixed frame.
+    let right = dir.path().join("right.mcap");
+    let out = arcmap(&[
+        "import",
+        s(&bag),
+        "-o",
+        s(&right),
+        "--range-topic",
+        "/sonar/right",
+        "--fixed-frame",
+        "odom",
+    ]);
+    assert!(out.status.success());
+    let set = arcmap_core::echolog::read_echo_set_file(&right).unwrap();
+    assert_eq!(set.echoes.len(), 18);
+}
+
+#[test]
+fn bad_bags_give_one_clear_error_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read(bag(dir.path(), "robot")).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &good[..good.len() / 2]).unwrap();
+    assert_import_fails(dir.path(), &cut, "the bag is truncated or corrupt");
+
+    let unknown = bag(dir.path(), "unknown_frame");
+    assert_import_fails(
+        dir.path(),
+        &unknown,
+        "cannot place frame 'sonar_ghost' of /sonar/left in 'odom': frame 'sonar_ghost' is not named by any transform",
+    );
+    let looped = bag(dir.path(), "loop");
+    assert_import_fails(dir.path(), &looped, "the TF tree has a loop: ");
+
+    let robot = dir.path().join("robot.mcap");
+    let x = dir.path().join("x.mcap");
+    let out = arcmap(&["import", s(&robot), "-o", s(&x), "--range-topic", "/tf"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("'/tf' is not a sensor_msgs/msg/Range topic of the bag (Range topics: /sonar/left, /sonar/right)"));
+    let out = arcmap(&["import", s(&robot), "-o", s(&x), "--fixed-frame", "map"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(
+        "fixed frame map is not in TF (frames: base_link, odom, sonar_left, sonar_right)"
+    ));
+
+    assert!(!x.exists());
+
+    // A well-formed MCAP without Range messages.
+    let camera = dir.path().join("camera.mcap");
+    {
+        let f = std::io::BufWriter::new(std::fs::File::create(&camera).unwrap());
+        let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
+        let schema = w
+            .add_schema("sensor_msgs/msg/Image", "ros2msg", b"")
+            .unwrap();
+        w.add_channel(schema, "/camera/image", "cdr", &Default::default())
+            .unwrap();
+        w.finish().unwrap();
+    }
+    assert_import_fails(
+        dir.path(),
+        &camera,
+        "no sensor_msgs/Range or arcmap echoes: topics are /camera/image (sensor_msgs/msg/Image)",
+    );
+}
+
+#[test]
+fn a_negative_field_of_view_is_counted_not_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag(dir.path(), "negative_fov");
+    let log = dir.path().join("echoes.mcap");
+    let out = arcmap(&["import", s(&bag), "-o", s(&log)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("18 echoes") && err.contains("21 bad field of view"),
+        "{err}"
+    );
+}
