@@ -178,3 +178,76 @@ fn a_negative_field_of_view_is_counted_not_drawn() {
         "{err}"
     );
 }
+
+/// The centres (x, y in metres) of the occupied cells of a processed map
+/// picture (black = occupied, row 0 on top) on the report's grid.
+fn occupied_cells(dir: &Path, method: &str) -> Vec<(f64, f64)> {
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let g = &report["grid"];
+    let (ox, oy) = (
+        g["origin"][0].as_f64().unwrap(),
+        g["origin"][1].as_f64().unwrap(),
+    );
+    let res = g["resolution"].as_f64().unwrap();
+    let img = image::open(dir.join(format!("{method}.png")))
+        .unwrap()
+        .into_luma8();
+    let h = img.height();
+    img.enumerate_pixels()
+        .filter(|(_, _, p)| p.0[0] == 0)
+        .map(|(px, py, _)| {
+            let row = h - 1 - py;
+            (
+                ox + (f64::from(px) + 0.5) * res,
+                oy + (f64::from(row) + 0.5) * res,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_robot_standing_still_in_a_corridor_gets_both_walls_at_their_distance() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag(dir.path(), "corridor");
+    let log = dir.path().join("echoes.mcap");
+    let out = arcmap(&["import", s(&bag), "-o", s(&log)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let maps = dir.path().join("maps");
+    let out = arcmap(&[
+        "process",
+        "-i",
+        s(&log),
+        "--method",
+        "vt,dm",
+        "--out",
+        s(&maps),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The script's walls: y = 1.3 and y = -0.7; the robot at x = 2.
+    for method in ["vt", "dm"] {
+        let cells = occupied_cells(&maps, method);
+        let within = |(_, y): &(f64, f64), wall: f64| (y - wall).abs() <= 0.02 + 1e-9;
+        // Every cell drawn within two cells of a wall, both walls drawn,
+        // and each right across from the robot.
+        for c in &cells {
+            assert!(within(c, 1.3) || within(c, -0.7), "{method}: cell {c:?}");
+        }
+        for wall in [1.3, -0.7] {
+            let on: Vec<_> = cells.iter().filter(|c| within(c, wall)).collect();
+            assert!(on.len() >= 10, "{method}: {} cells at y = {wall}", on.len());
+            assert!(
+                on.iter().any(|c| (c.0 - 2.0).abs() < 0.01),
+                "{method}: y = {wall}"
+            );
+        }
+    }
+}
