@@ -41,6 +41,23 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 temp path")
 }
 
+/// Runs `arcmap process --method vt,dm` on `log`; returns the output folder.
+fn process_vt_dm(dir: &Path, log: &Path) -> PathBuf {
+    let maps = dir.join("maps");
+    let out = arcmap(&[
+        "process",
+        "-i",
+        s(log),
+        "--method",
+        "vt,dm",
+        "--out",
+        s(&maps),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    maps
+}
+
 /// Runs `arcmap import BAG -o OUT` expecting failure: one error line that
 /// contains `want`, exit 1, no output file.
 fn assert_import_fails(dir: &Path, bag: &Path, want: &str) {
@@ -81,21 +98,7 @@ fn a_bag_imports_and_the_log_goes_on_to_inspect_and_process() {
     assert_eq!(v["echoes"], 36);
     assert_eq!(v["planner"], "given");
 
-    let maps = dir.path().join("maps");
-    let out = arcmap(&[
-        "process",
-        "-i",
-        s(&log),
-        "--method",
-        "vt,dm",
-        "--out",
-        s(&maps),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let maps = process_vt_dm(dir.path(), &log);
     assert!(maps.join("dm.png").is_file() && maps.join("vt.png").is_file());
 
     // Only the chosen topic, in a chosen fixed frame.
@@ -217,21 +220,7 @@ fn a_robot_standing_still_in_a_corridor_gets_both_walls_at_their_distance() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let maps = dir.path().join("maps");
-    let out = arcmap(&[
-        "process",
-        "-i",
-        s(&log),
-        "--method",
-        "vt,dm",
-        "--out",
-        s(&maps),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let maps = process_vt_dm(dir.path(), &log);
     // The script's walls: y = 1.3 and y = -0.7; the robot at x = 2.
     for method in ["vt", "dm"] {
         let cells = occupied_cells(&maps, method);
