@@ -704,15 +704,17 @@ mod tests {
     use crate::msgs::tests::{range_msg, tf_msg};
 
     /// A bag written by the `mcap` crate (the interop tests use Python's).
+    /// `Some(None)` is uncompressed chunks, `None` no chunks at all.
     pub(crate) fn bag(
-        compression: Option<mcap::Compression>,
+        compression: Option<Option<mcap::Compression>>,
         ranges: &[(&str, Vec<u8>)],
         tf: &[(&str, Vec<u8>)],
     ) -> Vec<u8> {
         let mut buf = std::io::Cursor::new(Vec::new());
         {
             let mut w = mcap::WriteOptions::new()
-                .compression(compression)
+                .use_chunks(compression.is_some())
+                .compression(compression.flatten())
                 .profile("ros2")
                 .create(&mut buf)
                 .unwrap();
@@ -787,8 +789,9 @@ mod tests {
         ];
         for compression in [
             None,
-            Some(mcap::Compression::Zstd),
-            Some(mcap::Compression::Lz4),
+            Some(None),
+            Some(Some(mcap::Compression::Zstd)),
+            Some(Some(mcap::Compression::Lz4)),
         ] {
             let b = bag(compression, &ranges, &robot_tf());
             let imp = import(&b[..], "test.mcap", &ImportOptions::default()).unwrap();
@@ -819,7 +822,7 @@ mod tests {
     #[test]
     fn bad_bags_are_clean_errors() {
         let good = bag(
-            Some(mcap::Compression::Zstd),
+            Some(Some(mcap::Compression::Zstd)),
             &[("/sonar", range_msg(true, 11 * S, "sonar", 0.4, 1.0))],
             &robot_tf(),
         );

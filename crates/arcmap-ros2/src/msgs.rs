@@ -256,6 +256,50 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn corrupted_messages_never_panic() {
+        let mut w = W::new(true);
+        w.header(7, "odom").string("base_link");
+        for v in [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0] {
+            w.f64(v);
+        }
+        let odom = w.buf;
+        let seeds = [
+            range_msg(true, 1, "sonar", 0.4, 1.0),
+            tf_msg(
+                false,
+                &[
+                    (5, "odom", "b", 1.0, 2.0, 0.5),
+                    (6, "b", "c", 0.0, 0.0, 1.0),
+                ],
+            ),
+            odom,
+        ];
+        // A fixed linear congruential sequence: the same corruptions every
+        // run. Each flips bytes (lengths included) and may cut the end.
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) as usize
+        };
+        for seed in &seeds {
+            for _ in 0..2000 {
+                let mut m = seed.clone();
+                for _ in 0..1 + next() % 4 {
+                    let i = next() % m.len();
+                    m[i] = next() as u8;
+                }
+                m.truncate(next() % (m.len() + 1));
+                // Any result is fine; a panic or a huge allocation is not.
+                let _ = decode_range(&m);
+                let _ = decode_tf_message(&m);
+                let _ = decode_odometry(&m);
+            }
+        }
+    }
+
+    #[test]
     fn a_huge_transform_count_is_refused() {
         let mut w = W::new(true);
         w.u32(50_000_000);
