@@ -68,8 +68,8 @@ impl std::fmt::Display for PoseSource {
 /// What happened to every Range reading and transform. Each Range message
 /// of the selected topics lands in exactly one of the reading counters,
 /// checked in this order: `not_ultrasound`, `bad_field_of_view`, `nan`,
-/// `too_close`, `no_return`, `out_of_limits`, `invalid`, `no_pose`,
-/// `echoes`.
+/// `too_close`, `no_return`, `invalid` (limits), `out_of_limits`,
+/// `invalid` (a zero range), `no_pose`, `echoes`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ImportCounts {
     /// Range messages read on the selected topics.
@@ -617,7 +617,8 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
         let time = (r.header.stamp_ns - t0) as f64 * 1e-9;
         let at = Point2::new(pose.x, pose.y);
         let bearing = wrap_angle(pose.yaw);
-        // A later change may build this with `Echo::monostatic`.
+        // From the public fields, as arcmap-core has no constructor yet (see
+        // the crate docs).
         let echo = Echo {
             time,
             pair_id: id,

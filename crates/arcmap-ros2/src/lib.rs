@@ -15,6 +15,10 @@
 //! - half-beamwidth = `field_of_view / 2`; path length = 2 x `range`;
 //! - firing `aa`, one [`arcmap_core::PairPose`] per echo.
 //!
+//! The echoes are built from [`arcmap_core::Echo`]'s public fields; a later
+//! change may switch to an `Echo::monostatic` constructor once arcmap-core
+//! has one.
+//!
 //! REP-117's readings (+inf no return, -inf too close, NaN invalid, outside
 //! `[min_range, max_range]` a miss), non-ultrasound readings, readings with
 //! an unusable field of view and readings outside the TF time span are not
