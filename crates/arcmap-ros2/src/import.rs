@@ -244,11 +244,18 @@ fn topic_list(topics: &[(String, String)]) -> String {
         .join(", ")
 }
 
+/// Frames shown in an error line; a big robot's TF tree has hundreds.
+const FRAMES_SHOWN: usize = 16;
+
 fn none_if_empty(v: &[String]) -> String {
-    if v.is_empty() {
-        "none".into()
-    } else {
-        v.join(", ")
+    match v.len() {
+        0 => "none".into(),
+        n if n <= FRAMES_SHOWN => v.join(", "),
+        n => format!(
+            "{}, ... ({} more)",
+            v[..FRAMES_SHOWN].join(", "),
+            n - FRAMES_SHOWN
+        ),
     }
 }
 
@@ -868,6 +875,16 @@ mod tests {
             import(&unknown[..], "t", &opts),
             Err(ImportError::NoFixedFrame { .. })
         ));
+    }
+
+    #[test]
+    fn long_frame_lists_are_cut() {
+        let frames: Vec<String> = (0..20).map(|i| format!("f{i:02}")).collect();
+        let shown = none_if_empty(&frames);
+        assert!(shown.starts_with("f00, f01, "), "{shown}");
+        assert!(shown.ends_with("f15, ... (4 more)"), "{shown}");
+        assert_eq!(none_if_empty(&frames[..2]), "f00, f01");
+        assert_eq!(none_if_empty(&[]), "none");
     }
 
     #[test]
