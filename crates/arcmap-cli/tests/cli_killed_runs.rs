@@ -260,6 +260,60 @@ fn simulate_killed_at_every_step_leaves_the_old_log_or_the_new_one() {
 }
 
 #[test]
+fn import_killed_at_every_step_leaves_the_old_log_or_the_new_one() {
+    // Two ROS 2 bags from the third-party Python writer (the moving robot
+    // and the still one in a corridor) import to different logs.
+    let inputs = tempfile::tempdir().unwrap();
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/python/write_ros2_bag.py"
+    );
+    let bags = ["robot", "corridor"].map(|scenario| {
+        let bag = inputs.path().join(format!("{scenario}.mcap"));
+        let out = Command::new("python3")
+            .args([script, scenario, &path_str(&bag)])
+            .output()
+            .expect("python3 (needs `python3 -m pip install -r tests/requirements.txt`)");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        bag
+    });
+    let reference = bags.clone().map(|bag| {
+        let log = inputs.path().join(format!("{}.log", path_str(&bag).len()));
+        let log = log.with_file_name(format!(
+            "{}-log.mcap",
+            bag.file_stem().unwrap().to_string_lossy()
+        ));
+        run(&strings(&[
+            "import",
+            &path_str(&bag),
+            "-o",
+            &path_str(&log),
+        ]));
+        std::fs::read(log).unwrap()
+    });
+    assert_ne!(reference[0], reference[1]);
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("imported.mcap");
+    let variants =
+        [0, 1].map(|v| strings(&["import", &path_str(&bags[v]), "-o", &path_str(&target)]));
+    let seen = kill_at_steps(&target, &variants, &[1], |v, files| {
+        files.len() == 1 && files[""] == reference[v]
+    });
+    // The same four steps as `simulate -o`: one writer for every log.
+    let expected = Seen {
+        kills: 4,
+        old_kept: 3,
+        new_whole: 2,
+        temporaries_left: 2,
+    };
+    assert_eq!(seen, expected);
+}
+
+#[test]
 fn process_killed_at_every_step_leaves_the_old_set_or_the_new_one() {
     let inputs = tempfile::tempdir().unwrap();
     let logs = room1_logs(inputs.path());
