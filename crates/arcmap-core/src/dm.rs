@@ -51,9 +51,10 @@
 use crate::arc::ArcOptions;
 use crate::echo::Echo;
 use crate::geometry::Point2;
-use crate::grid::{GridError, GridSpec, VoteGrid};
+use crate::grid::{GridError, GridSpec};
 use crate::map::BinaryMap;
 use crate::morphology::BitImage;
+use crate::votes::VoteGrid;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 

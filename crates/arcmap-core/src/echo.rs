@@ -2,7 +2,6 @@
 //! transducer pair, with the geometry needed to draw its arc.
 
 use crate::geometry::Point2;
-use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// Which transducer of the pair transmitted and which received.
@@ -145,22 +144,5 @@ impl Echo {
             ));
         }
         Ok(())
-    }
-}
-
-/// A set of echoes together with the scenario that produced them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EchoSet {
-    /// World, planner, sensor, seed and poses.
-    pub scenario: Scenario,
-    /// Registered echoes in firing order.
-    pub echoes: Vec<Echo>,
-}
-
-impl EchoSet {
-    /// Number of firings that registered no echo: four per pose, less the
-    /// echoes.
-    pub fn missed_firings(&self) -> usize {
-        (self.scenario.poses.len() * 4).saturating_sub(self.echoes.len())
     }
 }

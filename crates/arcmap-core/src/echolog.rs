@@ -57,8 +57,9 @@
 //! # Ok::<(), arcmap_core::echolog::EchoLogError>(())
 //! ```
 
-use crate::echo::{Echo, EchoSet, Firing};
+use crate::echo::{Echo, Firing};
 use crate::geometry::Point2;
+use crate::scenario::EchoSet;
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

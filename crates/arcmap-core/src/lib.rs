@@ -36,16 +36,18 @@ pub mod process;
 pub mod raster;
 pub mod scenario;
 pub mod sensor;
+pub mod votes;
 pub mod vt;
 pub mod world;
 
 pub use arc::{Arc, ArcOptions};
-pub use echo::{Echo, EchoSet, Firing, PairPose};
+pub use echo::{Echo, Firing, PairPose};
 pub use geometry::{Aabb, Point2, Segment, Vector2};
-pub use grid::{GridSpec, VoteGrid};
+pub use grid::{GridError, GridSpec};
 pub use map::{BinaryMap, Map, Occupancy, ProcessedMap};
-pub use scenario::{PlannerKind, Scenario};
+pub use scenario::{EchoSet, PlannerKind, Scenario};
 pub use sensor::SensorParams;
+pub use votes::VoteGrid;
 pub use world::World;
 
 /// The version of arcmap that wrote a log or a report.

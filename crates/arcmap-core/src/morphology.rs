@@ -46,8 +46,9 @@
 //! [`PARALLEL_WORDS`] words. The result does not depend on the number of
 //! threads: each pass reads only the previous picture.
 
-use crate::grid::{GridSpec, VoteGrid};
+use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
+use crate::votes::VoteGrid;
 use rayon::prelude::*;
 
 /// A binary picture, row-major, row 0 = the TOP row (as MATLAB displays a

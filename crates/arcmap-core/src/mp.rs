@@ -16,9 +16,9 @@
 //! of 1 or more give one opening (MATLAB repeats it to the same result);
 //! 0 iterations leave the binary arc map unchanged for both operations.
 
-use crate::grid::VoteGrid;
 use crate::map::BinaryMap;
 use crate::morphology::{BinaryImage, BitImage};
+use crate::votes::VoteGrid;
 use serde::{Deserialize, Serialize};
 
 /// The morphological operation applied to the binary arc map.

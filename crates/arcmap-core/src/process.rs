@@ -77,12 +77,14 @@ use crate::arc::{Arc, ArcOptions};
 use crate::atm::{self, AtmParams};
 use crate::bu::{self, BuParams};
 use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
-use crate::echo::{Echo, EchoSet, Firing};
+use crate::echo::{Echo, Firing};
 use crate::geometry::Point2;
-use crate::grid::{GridError, GridSpec, VoteGrid};
+use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, ProcessedMap};
 use crate::mp::{self, MpOp, MpParams};
+use crate::scenario::EchoSet;
 use crate::scenario::{PlannerKind, Scenario};
+use crate::votes::VoteGrid;
 use crate::vt;
 use std::time::{Duration, Instant};
 

@@ -1,7 +1,9 @@
 //! What produced an echo set: world, planner, sensor, seed and the poses
-//! measured at. Stored in the echo log so that a log is self-describing.
+//! measured at, and the set itself ([`EchoSet`]). Stored in the echo log so
+//! that a log is self-describing. This sits above echoes and arcs: the
+//! processors need neither a world nor a planner.
 
-use crate::echo::PairPose;
+use crate::echo::{Echo, PairPose};
 use crate::geometry::Point2;
 use crate::sensor::SensorParams;
 use crate::world::World;
@@ -56,4 +58,21 @@ pub struct Scenario {
     pub arcmap_version: String,
     /// The poses of the pair, in measurement order.
     pub poses: Vec<PairPose>,
+}
+
+/// A set of echoes together with the scenario that produced them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EchoSet {
+    /// World, planner, sensor, seed and poses.
+    pub scenario: Scenario,
+    /// Registered echoes in firing order.
+    pub echoes: Vec<Echo>,
+}
+
+impl EchoSet {
+    /// Number of firings that registered no echo: four per pose, less the
+    /// echoes.
+    pub fn missed_firings(&self) -> usize {
+        (self.scenario.poses.len() * 4).saturating_sub(self.echoes.len())
+    }
 }

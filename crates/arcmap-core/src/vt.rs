@@ -15,8 +15,8 @@
 //! vectorises, so its cost is one read of the votes (two bytes a cell) and
 //! one write of the map (one byte a cell, [`BinaryMap`]).
 
-use crate::grid::VoteGrid;
 use crate::map::BinaryMap;
+use crate::votes::VoteGrid;
 
 /// The thesis's indoor threshold (section 4.1).
 pub const INDOOR_THRESHOLD: u16 = 4;
