@@ -18,7 +18,7 @@ fn arcs_of(echoes: &[Echo]) -> Vec<Arc> {
     let opts = ArcOptions::default();
     echoes
         .iter()
-        .filter_map(|e| Arc::from_echo(e, &opts))
+        .filter_map(|e| Arc::from_echo(e, &opts).ok())
         .collect()
 }
 

@@ -78,7 +78,7 @@ fn bench_processors(c: &mut Criterion) {
                     Err(e) => panic!("{e}"),
                 };
                 for e in black_box(&case.echoes) {
-                    g.add_echo(e, &opts);
+                    g.add_echo(e, &opts).expect("simulated echoes are valid");
                 }
                 g
             })

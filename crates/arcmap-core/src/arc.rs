@@ -5,7 +5,7 @@
 //! transducers as foci and semi-major axis half the path (thesis section
 //! 2.3, Figure 2.2). Only the part of the curve within the beam is kept.
 
-use crate::echo::Echo;
+use crate::echo::{Echo, EchoError};
 use crate::geometry::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -54,17 +54,17 @@ pub struct Arc {
 }
 
 impl Arc {
-    /// The arc of one echo, or `None` when no arc exists: a bistatic path not
-    /// longer than the transducer separation (the thesis draws elliptical
-    /// arcs only when the path exceeds 9 cm), or an echo that fails
-    /// [`Echo::validate`].
-    pub fn from_echo(echo: &Echo, options: &ArcOptions) -> Option<Arc> {
-        echo.validate().ok()?;
+    /// The arc of one echo, or why it has none: an echo that fails
+    /// [`Echo::validate`], which includes a bistatic path not longer than
+    /// the transducer separation (the thesis draws elliptical arcs only when
+    /// the path exceeds 9 cm).
+    pub fn from_echo(echo: &Echo, options: &ArcOptions) -> Result<Arc, EchoError> {
+        echo.validate()?;
         let a = echo.path_length / 2.0;
         let focal = echo.receiver - echo.transmitter;
         let c = focal.norm() / 2.0;
         if c == 0.0 {
-            return Some(Arc {
+            return Ok(Arc {
                 centre: echo.transmitter,
                 a,
                 b: a,
@@ -74,10 +74,13 @@ impl Arc {
             });
         }
         if a <= c {
-            return None;
+            return Err(EchoError::ShorterThanSeparation {
+                path: echo.path_length,
+                separation: 2.0 * c,
+            });
         }
         let half = options.bistatic_half_span.unwrap_or(echo.half_beamwidth);
-        Some(Arc {
+        Ok(Arc {
             centre: echo.transmitter + focal / 2.0,
             a,
             b: (a * a - c * c).sqrt(),

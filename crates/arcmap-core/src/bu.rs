@@ -146,7 +146,7 @@ pub fn emptiness(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map<f32
 }
 
 fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Option<Beam> {
-    echo.validate().ok()?;
+    echo.validate().ok()?; // process::prepare names invalid echoes first
     let eps = params.range_error;
     let half_path = echo.path_length / 2.0;
     let (apex, range, foci) = if echo.firing.is_monostatic() || echo.transmitter == echo.receiver {

@@ -51,10 +51,10 @@
 use crate::arc::ArcOptions;
 use crate::echo::Echo;
 use crate::geometry::Point2;
-use crate::grid::{GridError, GridSpec};
+use crate::grid::GridSpec;
 use crate::map::BinaryMap;
 use crate::morphology::BitImage;
-use crate::votes::VoteGrid;
+use crate::votes::{ArcMapError, VoteGrid};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -112,7 +112,8 @@ impl SubMaps {
         spec: GridSpec,
         echoes: &[Echo],
         opts: &ArcOptions,
-    ) -> Result<SubMaps, GridError> {
+    ) -> Result<SubMaps, ArcMapError> {
+        crate::votes::check_echoes(echoes)?;
         let mut groups: [Vec<Echo>; 4] = Default::default();
         for e in echoes {
             groups[direction_group(e.bearing)].push(*e);

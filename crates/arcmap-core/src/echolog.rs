@@ -227,6 +227,7 @@ pub fn write_echo_set<W: Write + std::io::Seek>(set: &EchoSet, w: W) -> Result<(
 pub fn write_echo_set_stream<W: Write>(set: &EchoSet, w: W) -> Result<(), EchoLogError> {
     for (index, e) in set.echoes.iter().enumerate() {
         e.validate()
+            .map_err(|err| err.to_string())
             .and_then(|()| check_pair_id(e, &set.scenario))
             .map_err(|reason| EchoLogError::Unwritable(format!("echo {index}: {reason}")))?;
     }
@@ -353,8 +354,10 @@ impl ReadState {
                             reason: format!("not a valid echo message: {e}"),
                         })?;
                     let echo = msg.into_echo();
-                    echo.validate()
-                        .map_err(|reason| EchoLogError::InvalidEcho { index, reason })?;
+                    echo.validate().map_err(|err| EchoLogError::InvalidEcho {
+                        index,
+                        reason: err.to_string(),
+                    })?;
                     self.echoes.push(echo);
                 }
             }

@@ -77,14 +77,14 @@ use crate::arc::{Arc, ArcOptions};
 use crate::atm::{self, AtmParams};
 use crate::bu::{self, BuParams};
 use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
-use crate::echo::{Echo, Firing};
+use crate::echo::{Echo, EchoError, Firing};
 use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, ProcessedMap};
 use crate::mp::{self, MpOp, MpParams};
 use crate::scenario::EchoSet;
 use crate::scenario::{PlannerKind, Scenario};
-use crate::votes::VoteGrid;
+use crate::votes::{ArcMapError, VoteGrid};
 use crate::vt;
 use std::time::{Duration, Instant};
 
@@ -335,11 +335,14 @@ pub enum ProcessError {
         /// Its firing.
         firing: Firing,
         /// What is wrong.
-        reason: String,
+        reason: EchoError,
     },
     /// The grid cannot be laid out or allocated.
     #[error(transparent)]
     Grid(#[from] GridError),
+    /// The arc map could not be drawn.
+    #[error(transparent)]
+    ArcMap(#[from] ArcMapError),
     /// ATM and BU need the echoes; a vote grid alone is not enough.
     #[error("{0} needs the echoes themselves (an echo log), not only a vote grid")]
     NeedsEchoes(Method),
@@ -406,7 +409,7 @@ pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepare
     let arcs = set
         .echoes
         .iter()
-        .filter_map(|e| Arc::from_echo(e, &params.arcs))
+        .filter_map(|e| Arc::from_echo(e, &params.arcs).ok())
         .collect();
     Ok(Prepared {
         spec,

@@ -1,7 +1,33 @@
 //! The dense `u16` vote grid that arcs are drawn into (the thesis's arc map,
 //! `sonarPut5`'s `base`): each arc adds one vote to each cell it passes.
 
+use crate::echo::{Echo, EchoError};
 use crate::grid::{GridError, GridSpec, MAX_CELLS};
+
+/// Why an arc map could not be built from echoes.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArcMapError {
+    /// The grid cannot be laid out or allocated.
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    /// An echo has no arc (see [`crate::arc::Arc::from_echo`]).
+    #[error("echo {index} is invalid: {error}")]
+    Echo {
+        /// Its position in the input (0-based).
+        index: usize,
+        /// What is wrong with it.
+        error: EchoError,
+    },
+}
+
+/// Checks every echo, naming the first invalid one.
+pub(crate) fn check_echoes(echoes: &[Echo]) -> Result<(), ArcMapError> {
+    for (index, e) in echoes.iter().enumerate() {
+        e.validate()
+            .map_err(|error| ArcMapError::Echo { index, error })?;
+    }
+    Ok(())
+}
 
 /// Dense `u16` vote grid: each arc adds one vote to each cell it passes.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,12 +66,16 @@ impl VoteGrid {
     }
 
     /// Adds the arc of one echo, as a robot's loop would when the echo
-    /// arrives. Echoes without an arc (see [`crate::arc::Arc::from_echo`])
-    /// add nothing.
-    pub fn add_echo(&mut self, echo: &crate::echo::Echo, opts: &crate::arc::ArcOptions) {
-        if let Some(arc) = crate::arc::Arc::from_echo(echo, opts) {
-            self.add_arc(&arc);
-        }
+    /// arrives. An echo without an arc (see [`crate::arc::Arc::from_echo`])
+    /// adds nothing and is an error, not a silent drop.
+    pub fn add_echo(
+        &mut self,
+        echo: &crate::echo::Echo,
+        opts: &crate::arc::ArcOptions,
+    ) -> Result<(), crate::echo::EchoError> {
+        let arc = crate::arc::Arc::from_echo(echo, opts)?;
+        self.add_arc(&arc);
+        Ok(())
     }
 
     /// Adds one vote to each listed cell index (saturating). Indices outside
@@ -62,18 +92,22 @@ impl VoteGrid {
     /// rasterized on all threads into per-chunk cell lists, which are then
     /// added in order. Saturating `+1` votes commute, so the result is
     /// identical to adding the echoes one at a time with
-    /// [`VoteGrid::add_echo`], whatever the thread count.
+    /// [`VoteGrid::add_echo`], whatever the thread count. The first invalid
+    /// echo is an error (nothing is drawn), as it would be for `add_echo`.
     pub fn from_echoes(
         spec: GridSpec,
-        echoes: &[crate::echo::Echo],
+        echoes: &[Echo],
         opts: &crate::arc::ArcOptions,
-    ) -> Result<VoteGrid, GridError> {
+    ) -> Result<VoteGrid, ArcMapError> {
         use rayon::prelude::*;
+        check_echoes(echoes)?;
         let mut grid = VoteGrid::new(spec)?;
         if rayon::current_num_threads() == 1 {
             // No one to share with: skip the intermediate cell lists.
             for echo in echoes {
-                grid.add_echo(echo, opts);
+                if let Ok(arc) = crate::arc::Arc::from_echo(echo, opts) {
+                    grid.add_arc(&arc);
+                }
             }
             return Ok(grid);
         }
@@ -85,7 +119,8 @@ impl VoteGrid {
             .map(|chunk| {
                 let mut cells = Vec::with_capacity(chunk.len() * 128);
                 for echo in chunk {
-                    if let Some(arc) = crate::arc::Arc::from_echo(echo, opts) {
+                    // Checked above: every echo has its arc.
+                    if let Ok(arc) = crate::arc::Arc::from_echo(echo, opts) {
                         crate::raster::rasterize_arc(&arc, &spec, &mut cells);
                     }
                 }
@@ -143,7 +178,7 @@ thread_local! {
 mod vote_grid_tests {
     use super::*;
     use crate::arc::{Arc, ArcOptions};
-    use crate::echo::{Echo, Firing};
+    use crate::echo::Firing;
     use crate::geometry::Point2;
 
     fn echo(k: usize) -> Echo {
@@ -180,7 +215,7 @@ mod vote_grid_tests {
         let opts = ArcOptions::default();
         let mut one = VoteGrid::new(spec()).unwrap();
         for e in &echoes {
-            one.add_echo(e, &opts);
+            one.add_echo(e, &opts).unwrap();
         }
         assert!(one.max_vote() > 3, "the test echoes should overlap");
         for n in [1, 2, 3] {
@@ -219,11 +254,26 @@ mod vote_grid_tests {
     }
 
     #[test]
-    fn echoes_without_arc_add_nothing() {
+    fn echoes_without_arc_are_errors_and_add_nothing() {
         let mut e = echo(1);
         e.path_length = 0.05; // shorter than the 9 cm separation
         let mut g = VoteGrid::new(spec()).unwrap();
-        g.add_echo(&e, &ArcOptions::default());
+        let opts = ArcOptions::default();
+        assert!(matches!(
+            g.add_echo(&e, &opts),
+            Err(EchoError::ShorterThanSeparation { .. })
+        ));
+        e.path_length = f64::NAN;
+        assert!(matches!(
+            g.add_echo(&e, &opts),
+            Err(EchoError::NotFinite { .. })
+        ));
+        let mut echoes: Vec<Echo> = (0..10).map(echo).collect();
+        echoes[6] = e;
+        assert!(matches!(
+            VoteGrid::from_echoes(spec(), &echoes, &opts),
+            Err(ArcMapError::Echo { index: 6, .. })
+        ));
         assert_eq!(g.max_vote(), 0);
         assert_eq!(g.get(0, 0), Some(0));
         assert_eq!(g.get(300, 0), None);

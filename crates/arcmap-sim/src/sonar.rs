@@ -134,10 +134,11 @@ pub struct Corner {
 
 /// Positions of transducers a and b of a pair centred at `centre` with line
 /// of sight `bearing` (radians) and centre-to-centre `separation` (metres):
-/// a is on the left of the line of sight, b on the right.
+/// a is on the left of the line of sight, b on the right. The pair geometry
+/// lives in core ([`arcmap_core::echo::pair_transducers`]) so that a robot
+/// building echoes from raw readings uses the same.
 pub fn transducers(centre: &Point2, bearing: f64, separation: f64) -> (Point2, Point2) {
-    let off = Vector2::new(-bearing.sin(), bearing.cos()) * (separation / 2.0);
-    (centre + off, centre - off)
+    arcmap_core::echo::pair_transducers(centre, bearing, separation)
 }
 
 /// Appendix A's monostatic peak amplitude at range `range` (metres) and
