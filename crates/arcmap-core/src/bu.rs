@@ -91,14 +91,14 @@ impl Default for BuParams {
 
 /// Which of the two probability arrays to build.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Which {
+pub(crate) enum Which {
     Occupied,
     Empty,
 }
 
 /// One echo prepared for the update.
 #[derive(Debug, Clone, Copy)]
-struct Beam {
+pub(crate) struct Beam {
     /// Apex of the cone (sensor or pair centre), metres.
     apex: Point2,
     /// Unit line of sight.
@@ -145,7 +145,14 @@ pub fn emptiness(echoes: &[Echo], spec: &GridSpec, params: &BuParams) -> Map<f32
     update(echoes, spec, params, Which::Empty)
 }
 
-fn beam_of(echo: &Echo, spec: &GridSpec, params: &BuParams, which: Which) -> Option<Beam> {
+/// The beam of one echo on `spec`, or `None` when it cannot change a cell
+/// of `spec` (an invalid echo, a skipped bistatic one, a cone off the grid).
+pub(crate) fn beam_of(
+    echo: &Echo,
+    spec: &GridSpec,
+    params: &BuParams,
+    which: Which,
+) -> Option<Beam> {
     echo.validate().ok()?; // process::prepare names invalid echoes first
     let eps = params.range_error;
     let half_path = echo.path_length / 2.0;
@@ -233,8 +240,25 @@ fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> 
         .iter()
         .filter_map(|e| beam_of(e, spec, params, which))
         .collect();
-    let width = spec.width;
     let mut values = vec![0.0f64; spec.len()];
+    apply_beams(&mut values, &beams, spec, params, which);
+    Map {
+        spec: *spec,
+        values: values.into_iter().map(|v| v as f32).collect(),
+    }
+}
+
+/// Applies `beams` in order to `values` (one per cell of `spec`), in
+/// parallel over blocks of rows; within a cell the beams are applied in
+/// input order, so the result equals applying them one by one.
+pub(crate) fn apply_beams(
+    values: &mut [f64],
+    beams: &[Beam],
+    spec: &GridSpec,
+    params: &BuParams,
+    which: Which,
+) {
+    let width = spec.width;
     values
         .par_chunks_mut(width * ROW_BLOCK)
         .enumerate()
@@ -242,7 +266,7 @@ fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> 
             let first_row = block * ROW_BLOCK;
             let rows = chunk.len() / width;
             let last_row = first_row + rows - 1;
-            for beam in &beams {
+            for beam in beams {
                 if beam.row1 < first_row || beam.row0 > last_row {
                     continue;
                 }
@@ -250,25 +274,44 @@ fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> 
                 let r1 = beam.row1.min(last_row);
                 for row in r0..=r1 {
                     let line = &mut chunk[(row - first_row) * width..(row - first_row + 1) * width];
-                    update_row(line, row, beam, spec, params, which);
+                    row_factors(row, beam, spec, params, which, |col, q| {
+                        combine(&mut line[col], q)
+                    });
                 }
             }
         });
-    Map {
-        spec: *spec,
-        values: values.into_iter().map(|v| v as f32).collect(),
+}
+
+/// The update rule `p := p + q - p q` (the probabilistic OR).
+#[inline]
+pub(crate) fn combine(p: &mut f64, q: f64) {
+    *p = *p + q - *p * q;
+}
+
+/// Applies one beam to every cell it changes: `apply(col, row, q)` with the
+/// factor `q > 0` of each cell of the cone, row by row.
+pub(crate) fn beam_factors(
+    beam: &Beam,
+    spec: &GridSpec,
+    params: &BuParams,
+    which: Which,
+    mut apply: impl FnMut(usize, usize, f64),
+) {
+    for row in beam.row0..=beam.row1 {
+        row_factors(row, beam, spec, params, which, |col, q| apply(col, row, q));
     }
 }
 
-/// Applies one beam to one grid row.
+/// Calls `apply(col, q)` for each cell of one grid row that the beam
+/// changes, with its factor `q > 0`, in column order.
 #[inline]
-fn update_row(
-    line: &mut [f64],
+fn row_factors(
     row: usize,
     beam: &Beam,
     spec: &GridSpec,
     params: &BuParams,
     which: Which,
+    mut apply: impl FnMut(usize, f64),
 ) {
     let res = spec.resolution;
     let y = spec.origin.y + (row as f64 + 0.5) * res;
@@ -302,7 +345,7 @@ fn update_row(
             continue;
         }
         let (c0, c1) = (c0 as usize, c1 as usize);
-        for (col, p) in line.iter_mut().enumerate().take(c1 + 1).skip(c0) {
+        for col in c0..=c1 {
             let x = spec.origin.x + (col as f64 + 0.5) * res;
             let dx = x - beam.apex.x;
             let along = dx * beam.cos_b + dy * beam.sin_b;
@@ -343,7 +386,7 @@ fn update_row(
             };
             let q = radial * angular;
             if q > 0.0 {
-                *p = *p + q - *p * q;
+                apply(col, q);
             }
         }
     }

@@ -125,6 +125,27 @@ impl SubMaps {
         Ok(SubMaps { spec, grids })
     }
 
+    /// Adds one echo's arc to the sub-map of its direction group, as a
+    /// robot's loop would (for sub-maps made by [`SubMaps::from_echoes`]:
+    /// four, in group order). An echo without an arc is an error and adds
+    /// nothing; a single sub-map takes every echo.
+    pub fn add_echo(
+        &mut self,
+        echo: &Echo,
+        opts: &ArcOptions,
+    ) -> Result<(), crate::echo::EchoError> {
+        let arc = crate::arc::Arc::from_echo(echo, opts)?;
+        let k = if self.grids.len() == 4 {
+            direction_group(echo.bearing)
+        } else {
+            0
+        };
+        if let Some((_, grid)) = self.grids.get_mut(k) {
+            grid.add_arc(&arc);
+        }
+        Ok(())
+    }
+
     /// One given arc map scanned along `doi` (e.g. a vote-grid PNG with
     /// `--doi rows|cols`).
     pub fn single(votes: VoteGrid, doi: Doi) -> SubMaps {

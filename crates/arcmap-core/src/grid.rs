@@ -131,11 +131,19 @@ impl GridSpec {
         self.len() == 0
     }
 
-    /// Row-major index of cell `(col, row)`.
+    /// Row-major index of cell `(col, row)`. The cell must lie on the
+    /// grid (checked in debug builds); use [`GridSpec::checked_index`] for
+    /// cells that come from outside.
     #[inline]
     pub fn index(&self, col: usize, row: usize) -> usize {
         debug_assert!(col < self.width && row < self.height);
         row * self.width + col
+    }
+
+    /// Row-major index of cell `(col, row)`, or `None` off the grid.
+    #[inline]
+    pub fn checked_index(&self, col: usize, row: usize) -> Option<usize> {
+        (col < self.width && row < self.height).then(|| row * self.width + col)
     }
 
     /// The cell containing `p`, if any. Cells are half-open: `[x0, x0 + res)`.

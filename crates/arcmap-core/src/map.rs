@@ -10,7 +10,7 @@
 //! it was 2.4 MB written on the room grid and about 4.5 times the cost of a
 //! read-only pass.
 
-use crate::grid::GridSpec;
+use crate::grid::{GridError, GridSpec};
 
 /// A cell value of a [`Map`]: a binary flag (`u8`, 0 or 1) or an occupancy
 /// probability (`f32`). A cell is occupied when its value is above 0.
@@ -78,15 +78,38 @@ impl<T: Occupancy> Map<T> {
         }
     }
 
-    /// A map from occupied flags: 1 where `cells` is true, 0 elsewhere.
-    pub fn from_bools(spec: GridSpec, cells: &[bool]) -> Map<T> {
-        Map {
+    /// A map from occupied flags: 1 where `cells` is true, 0 elsewhere; one
+    /// flag per cell of `spec`, or an error.
+    pub fn from_bools(spec: GridSpec, cells: &[bool]) -> Result<Map<T>, GridError> {
+        Map::from_values(
             spec,
-            values: cells
+            cells
                 .iter()
                 .map(|&b| if b { T::FULL } else { T::EMPTY })
                 .collect(),
+        )
+    }
+
+    /// A map from its values, checked against the layout (one per cell).
+    pub fn from_values(spec: GridSpec, values: Vec<T>) -> Result<Map<T>, GridError> {
+        if values.len() != spec.len() {
+            return Err(GridError::Invalid(format!(
+                "{} values for a grid of {} x {} cells",
+                values.len(),
+                spec.width,
+                spec.height
+            )));
         }
+        Ok(Map { spec, values })
+    }
+
+    /// The value of cell `(col, row)` (row 0 at the bottom), or `None` off
+    /// the grid.
+    #[inline]
+    pub fn get(&self, col: usize, row: usize) -> Option<T> {
+        self.spec
+            .checked_index(col, row)
+            .and_then(|i| self.values.get(i).copied())
     }
 
     /// Occupied flags (value above 0).
@@ -203,8 +226,13 @@ mod tests {
     fn both_kinds_agree_on_occupancy() {
         let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 1).unwrap();
         let cells = [true, false, false, true];
-        let b = BinaryMap::from_bools(spec, &cells);
-        let g = Map::<f32>::from_bools(spec, &cells);
+        let b = BinaryMap::from_bools(spec, &cells).unwrap();
+        let g = Map::<f32>::from_bools(spec, &cells).unwrap();
+        assert!(BinaryMap::from_bools(spec, &cells[..3]).is_err());
+        assert_eq!(
+            (b.get(3, 0), b.get(1, 0), b.get(4, 0), b.get(0, 1)),
+            (Some(1), Some(0), None, None)
+        );
         assert_eq!(b.values, vec![1, 0, 0, 1]);
         assert_eq!(b.to_f32(), g);
         assert_eq!(b.occupied(), cells);

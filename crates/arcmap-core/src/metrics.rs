@@ -132,7 +132,7 @@ pub struct LineMeasures {
 /// };
 /// let spec = GridSpec::around(&world.bounds, 0.1, 0.01).unwrap();
 /// let truth = world.face_raster(&spec);
-/// let m = arcmap_core::metrics::evaluate(&BinaryMap::from_bools(spec, &truth), &world);
+/// let m = arcmap_core::metrics::evaluate(&BinaryMap::from_bools(spec, &truth).unwrap(), &world);
 /// assert_eq!(m.wall_within_2cm_pct, 100.0);
 /// assert_eq!(m.mae_px, None);
 /// ```

@@ -73,149 +73,21 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::arc::{Arc, ArcOptions};
-use crate::atm::{self, AtmParams};
-use crate::bu::{self, BuParams};
-use crate::dm::{self, DmMode, DmParams, Doi, SubMaps};
+pub use crate::mapper::{DmLayout, DmSettings, Method, Params, UnknownMethod};
+
+use crate::arc::Arc;
+use crate::atm;
+use crate::bu;
+use crate::dm::{self, Doi, SubMaps};
 use crate::echo::{Echo, EchoError, Firing};
-use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, ProcessedMap};
+use crate::mapper::{Mapper, MapperError};
 use crate::mp::{self, MpOp, MpParams};
-use crate::scenario::EchoSet;
-use crate::scenario::{PlannerKind, Scenario};
+use crate::scenario::{EchoSet, PlannerKind, Scenario};
 use crate::votes::{ArcMapError, VoteGrid};
 use crate::vt;
 use std::time::{Duration, Instant};
-
-/// One of the thesis's five arc-map processors.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Method {
-    /// Voting and thresholding (section 3.3).
-    Vt,
-    /// Morphological processing (section 3.2).
-    Mp,
-    /// Directional maximum (section 3.5).
-    Dm,
-    /// Arc-transversal median (section 3.4).
-    Atm,
-    /// Bayesian update of an occupancy grid (section 3.1).
-    Bu,
-}
-
-impl Method {
-    /// All five, in the order of `--method all` and of reports.
-    pub const ALL: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
-
-    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Vt => "vt",
-            Method::Mp => "mp",
-            Method::Dm => "dm",
-            Method::Atm => "atm",
-            Method::Bu => "bu",
-        }
-    }
-
-    /// Whether the method needs the echoes themselves, not only the vote
-    /// grid (ATM needs the arcs, BU the ranges and bearings).
-    pub fn needs_echoes(self) -> bool {
-        matches!(self, Method::Atm | Method::Bu)
-    }
-}
-
-impl std::fmt::Display for Method {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu)")]
-pub struct UnknownMethod(pub String);
-
-impl std::str::FromStr for Method {
-    type Err = UnknownMethod;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name().eq_ignore_ascii_case(s))
-            .ok_or_else(|| UnknownMethod(s.to_string()))
-    }
-}
-
-/// How DM's sub-maps are laid out and along which direction each is
-/// scanned.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum DmLayout {
-    /// The indoor layout of `wall_foll_map`: echoes split into four
-    /// sub-maps by `floor(mod(b+45,360)/90)` of the pair's bearing, those
-    /// looking along +-x scanned per row, those along +-y per column.
-    Groups,
-    /// All echoes in one map, scanned along one direction (example 1: the
-    /// vertical, i.e. [`Doi::Cols`]; a vote-grid picture: either).
-    Single(Doi),
-    /// All echoes in one map, scanned along rays from `centre` (example 2's
-    /// angular scanner).
-    Radial {
-        /// Centre of the rays, metres.
-        centre: Point2,
-    },
-}
-
-impl DmLayout {
-    /// A short name: `groups`, `rows`, `cols` or `radial`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            DmLayout::Groups => "groups",
-            DmLayout::Single(Doi::Rows) => "rows",
-            DmLayout::Single(Doi::Cols) => "cols",
-            DmLayout::Radial { .. } => "radial",
-        }
-    }
-}
-
-/// DM's settings: the layout of its sub-maps and its post-processing.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DmSettings {
-    /// Sub-maps and scan direction.
-    pub layout: DmLayout,
-    /// Passes of bwmorph `bridge` then `dilate` after the maximum (0
-    /// indoors, 2 in the chapter 3 examples).
-    pub post_passes: u32,
-}
-
-impl DmSettings {
-    /// The processor's own parameters for this layout.
-    pub fn params(&self) -> DmParams {
-        DmParams {
-            mode: match self.layout {
-                DmLayout::Radial { centre } => DmMode::Radial { centre },
-                _ => DmMode::Cartesian,
-            },
-            post_passes: self.post_passes,
-        }
-    }
-}
-
-/// Every processor's parameters, and how echoes become arcs.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Params {
-    /// How echoes are turned into arcs (span of the elliptical arcs).
-    pub arcs: ArcOptions,
-    /// VT: a cell is kept when it has at least this many votes.
-    pub vt_threshold: u16,
-    /// MP: thinning or opening, and how many times.
-    pub mp: MpParams,
-    /// DM: sub-map layout and post-processing.
-    pub dm: DmSettings,
-    /// ATM: variant, transversality threshold, isolated arcs.
-    pub atm: AtmParams,
-    /// BU: the sensor model of section 3.1.
-    pub bu: BuParams,
-}
 
 /// Which of the thesis's set-ups a scenario is, for its default settings.
 fn is_example1(scenario: &Scenario) -> bool {
@@ -256,20 +128,7 @@ impl Params {
     /// ATM and BU take their modules' defaults, which document their own
     /// choices.
     pub fn for_scenario(scenario: &Scenario) -> Params {
-        let indoor = Params {
-            arcs: ArcOptions::default(),
-            vt_threshold: vt::INDOOR_THRESHOLD,
-            mp: MpParams {
-                op: MpOp::Thin,
-                iterations: 4,
-            },
-            dm: DmSettings {
-                layout: DmLayout::Groups,
-                post_passes: 0,
-            },
-            atm: AtmParams::default(),
-            bu: BuParams::default(),
-        };
+        let indoor = Params::default();
         let opening = MpParams {
             op: MpOp::Open,
             iterations: 1,
@@ -302,20 +161,7 @@ impl Params {
     /// The indoor settings for a vote-grid picture (no scenario): VT 4, MP
     /// thinning x4, DM along `doi` with no post-processing.
     pub fn for_votes(doi: Doi) -> Params {
-        let mut p = Params::for_scenario(&Scenario {
-            world: crate::world::World {
-                name: String::new(),
-                bounds: crate::geometry::Aabb::new((0.0, 0.0), (1.0, 1.0)),
-                segments: Vec::new(),
-                solids: Vec::new(),
-                scoring: crate::world::Scoring::None,
-            },
-            planner: PlannerKind::Given,
-            sensor: Default::default(),
-            seed: 0,
-            arcmap_version: String::new(),
-            poses: Vec::new(),
-        });
+        let mut p = Params::default();
         p.dm.layout = DmLayout::Single(doi);
         p
     }
@@ -343,6 +189,9 @@ pub enum ProcessError {
     /// The arc map could not be drawn.
     #[error(transparent)]
     ArcMap(#[from] ArcMapError),
+    /// The mapper refused an echo or its grid.
+    #[error(transparent)]
+    Mapper(#[from] MapperError),
     /// ATM and BU need the echoes; a vote grid alone is not enough.
     #[error("{0} needs the echoes themselves (an echo log), not only a vote grid")]
     NeedsEchoes(Method),
@@ -396,26 +245,19 @@ pub fn validate_echoes(echoes: &[Echo]) -> Result<(), ProcessError> {
 }
 
 /// The untimed stage: validates the echoes, draws the arc map and DM's
-/// sub-maps on `spec` and lists the arcs.
+/// sub-maps on `spec` and lists the arcs, through a [`Mapper`] on the fixed
+/// grid (the thesis's arrays).
 pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepared, ProcessError> {
     validate_echoes(&set.echoes)?;
-    let votes = VoteGrid::from_echoes(spec, &set.echoes, &params.arcs)?;
-    let sub_maps = match params.dm.layout {
-        DmLayout::Groups => SubMaps::from_echoes(spec, &set.echoes, &params.arcs)?,
-        DmLayout::Single(doi) => SubMaps::single(votes.clone(), doi),
-        // The radial scan ignores the Cartesian direction.
-        DmLayout::Radial { .. } => SubMaps::single(votes.clone(), Doi::Cols),
-    };
-    let arcs = set
-        .echoes
-        .iter()
-        .filter_map(|e| Arc::from_echo(e, &params.arcs).ok())
-        .collect();
+    // BU is timed from the echoes in `run`, as the thesis did, so the
+    // mapper's own BU arrays are not needed here.
+    let mut mapper = Mapper::with_grid(spec, params.clone())?.without_bu();
+    mapper.add_batch(&set.echoes)?;
     Ok(Prepared {
         spec,
-        votes,
-        sub_maps,
-        arcs,
+        votes: mapper.votes()?,
+        sub_maps: mapper.sub_maps()?,
+        arcs: mapper.arcs().to_vec(),
         echoes: set.echoes.clone(),
         has_echoes: true,
     })
@@ -482,7 +324,9 @@ fn timed<T>(f: impl FnOnce() -> T) -> (T, Duration) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dm::DmMode;
     use crate::echo::PairPose;
+    use crate::geometry::Point2;
     use crate::geometry::{Aabb, Segment, Vector2};
     use crate::sensor::SensorParams;
     use crate::world::{Scoring, World};

@@ -124,7 +124,7 @@ fn truth_scores_zero_error_and_matlab_fill() {
     let world = room1();
     let spec = spec(&world);
     let truth = world.truth_raster(&spec);
-    let m = evaluate(&BinaryMap::from_bools(spec, &truth), &world);
+    let m = evaluate(&BinaryMap::from_bools(spec, &truth).unwrap(), &world);
     let idx = matlab_indices(&matrix());
     assert_eq!(m.lines, Some(175 + 205 + 355 + 355));
     assert_eq!(m.lines, Some(idx.len()));
@@ -236,7 +236,7 @@ fn radial_scoring_on_a_circle() {
     };
     let spec = GridSpec::around(&world.bounds, 0.1, 0.01).expect("grid");
     let truth = world.truth_raster(&spec);
-    let m = evaluate(&BinaryMap::from_bools(spec, &truth), &world);
+    let m = evaluate(&BinaryMap::from_bools(spec, &truth).unwrap(), &world);
     assert_eq!(m.lines, Some(90));
     assert_eq!(m.mae_px, Some(0.0));
     assert_eq!(m.fill_pct, Some(100.0));
