@@ -38,6 +38,25 @@
 //! that cell; rays without votes mark nothing. Sub-maps given for the
 //! Cartesian groups are summed (saturating) to the full arc map first.
 //!
+//! # Windows (floor scale)
+//! One maximum per whole scan line keeps one wall per row (or column) and
+//! group: enough in a room, where each line meets one wall facing each
+//! way, but a floor of many rooms has many walls facing the same way along
+//! one line, and all but the strongest vanish (issue 8 measured 32% of the
+//! true faces on a 50 m floor). With [`DmParams::window`] set, each line is
+//! cut into consecutive windows of that length, counted from where the scan
+//! starts (the left of a row, the top of a column, as the whole-line scan
+//! runs), and each window keeps its own first maximum.
+//!
+//! Choices: fixed windows rather than a sliding one, so each window keeps
+//! exactly one cell as the whole line did (a sliding maximum keeps every
+//! local peak of the clutter) and the cost stays one pass; the length is
+//! the caller's, and the sensor's reach is the natural one: a group's arcs
+//! pile up at the walls within range of its poses, so two walls facing the
+//! same way further apart than the reach fall in different windows. A wall
+//! cut by a window edge keeps a cell on each side. The thesis's rooms keep
+//! the whole-line default, so their maps are unchanged.
+//!
 //! # Post-processing
 //! Chapter 3: "applying the bridging and dilation operations twice": each
 //! of `post_passes` is one `bwmorph(...,'bridge')` then one
@@ -178,14 +197,21 @@ pub struct DmParams {
     /// Number of (bridge, then dilate) passes after superposition: 0 in the
     /// rooms (chapter 4), 2 in chapter 3's examples.
     pub post_passes: u32,
+    /// Cartesian mode at floor scale: take the maximum within windows of
+    /// this many metres along each scan line instead of over the whole
+    /// line. `None` (the default) is the thesis's whole-line maximum. See
+    /// [Windows](self#windows-floor-scale).
+    #[serde(default)]
+    pub window: Option<f64>,
 }
 
 impl Default for DmParams {
-    /// The rooms of chapter 4: Cartesian, no post-processing.
+    /// The rooms of chapter 4: Cartesian, whole lines, no post-processing.
     fn default() -> Self {
         DmParams {
             mode: DmMode::Cartesian,
             post_passes: 0,
+            window: None,
         }
     }
 }
@@ -214,9 +240,16 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
                 if grid.spec.width != spec.width || grid.spec.height != spec.height {
                     return Vec::new(); // not on the common layout
                 }
-                match doi {
-                    Doi::Rows => row_maxima(grid),
-                    Doi::Cols => col_maxima(grid),
+                let window = params
+                    .window
+                    .map(|m| (m / spec.resolution).ceil())
+                    .filter(|w| w.is_finite() && *w >= 1.0)
+                    .map(|w| (w as usize).max(1));
+                match (doi, window) {
+                    (Doi::Rows, None) => row_maxima(grid),
+                    (Doi::Cols, None) => col_maxima(grid),
+                    (Doi::Rows, Some(w)) => windowed_row_maxima(grid, w),
+                    (Doi::Cols, Some(w)) => windowed_col_maxima(grid, w),
                 }
             })
             .collect(),
@@ -329,7 +362,49 @@ pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
 /// picture (highest row index first), or [`EMPTY_LINE`] for a column without
 /// votes.
 pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
-    let (w, h) = (grid.spec.width, grid.spec.height);
+    col_maxima_in(grid, 0..grid.spec.height)
+}
+
+/// Per grid row, the first (leftmost) maximum of each window of `window`
+/// cells from the left; windows without votes keep nothing.
+pub fn windowed_row_maxima(grid: &VoteGrid, window: usize) -> Vec<u32> {
+    let w = grid.spec.width;
+    let window = window.max(1);
+    if w == 0 {
+        return Vec::new();
+    }
+    grid.votes
+        .par_chunks(w)
+        .enumerate()
+        .flat_map_iter(|(r, row)| {
+            row.chunks(window).enumerate().filter_map(move |(k, part)| {
+                first_max(part).map(|c| (r * w + k * window + c) as u32)
+            })
+        })
+        .collect()
+}
+
+/// Per grid column, the first maximum from the top of each window of
+/// `window` rows counted from the top of the picture; windows without
+/// votes keep nothing.
+pub fn windowed_col_maxima(grid: &VoteGrid, window: usize) -> Vec<u32> {
+    let h = grid.spec.height;
+    let window = window.max(1);
+    let windows = h.div_ceil(window);
+    (0..windows)
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let top = h - k * window;
+            col_maxima_in(grid, top.saturating_sub(window)..top)
+                .into_iter()
+                .filter(|&c| c != EMPTY_LINE)
+        })
+        .collect()
+}
+
+/// [`col_maxima`] over the rows `rows` only.
+fn col_maxima_in(grid: &VoteGrid, rows: std::ops::Range<usize>) -> Vec<u32> {
+    let (w, h) = (grid.spec.width, rows.len());
     // Bands of columns: each task keeps a running maximum and its row for
     // its columns and walks the rows from the top down, so every access is
     // along a row; strict `>` keeps the first (topmost) maximum, and chunks
@@ -344,7 +419,7 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
             let n = dst.len();
             let mut best = [0u16; BAND];
             let mut arg = [0u32; BAND];
-            for r in (0..h).rev() {
+            for r in rows.clone().rev() {
                 let row = &grid.votes[r * w + c0..r * w + c0 + n];
                 for (k, chunk) in row.chunks(CHUNK).enumerate() {
                     if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
@@ -468,6 +543,41 @@ mod tests {
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             self.0 >> 33
+        }
+    }
+
+    #[test]
+    fn windows_are_whole_lines_when_long_enough_and_each_keeps_its_first_maximum() {
+        for (w, h, seed) in [(37, 23, 1), (300, 5, 2), (4, 290, 3)] {
+            let g = random_grid(w, h, seed);
+            let kept = |v: Vec<u32>| {
+                v.into_iter()
+                    .filter(|&c| c != EMPTY_LINE)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(windowed_row_maxima(&g, w), kept(row_maxima(&g)));
+            let mut whole = kept(col_maxima(&g));
+            whole.sort_unstable();
+            let mut windowed = windowed_col_maxima(&g, h + 7);
+            windowed.sort_unstable();
+            assert_eq!(windowed, whole);
+            // Windows of 5: each is the first maximum of its own cells.
+            for c in windowed_row_maxima(&g, 5) {
+                let (col, row) = (c as usize % w, c as usize / w);
+                let start = col / 5 * 5;
+                let part = &g.votes[row * w + start..row * w + (start + 5).min(w)];
+                let m = *part.iter().max().unwrap();
+                assert_eq!(part.iter().position(|&v| v == m), Some(col - start));
+            }
+            for c in windowed_col_maxima(&g, 5) {
+                let (col, row) = (c as usize % w, c as usize / w);
+                // Windows of rows counted from the top.
+                let k = (h - 1 - row) / 5;
+                let (lo, hi) = ((h - k * 5).saturating_sub(5), h - k * 5);
+                let col_votes: Vec<u16> = (lo..hi).rev().map(|r| g.votes[r * w + col]).collect();
+                let m = *col_votes.iter().max().unwrap();
+                assert_eq!(col_votes.iter().position(|&v| v == m), Some(hi - 1 - row));
+            }
         }
     }
 
@@ -601,6 +711,7 @@ mod tests {
                 centre: Point2::new(3.0, 1.2),
             },
             post_passes: 2,
+            window: None,
         };
         let run = |n: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -640,6 +751,7 @@ mod tests {
             &DmParams {
                 mode: DmMode::Radial { centre },
                 post_passes: 0,
+                window: None,
             },
         );
         assert!(
@@ -693,6 +805,7 @@ mod tests {
             &DmParams {
                 mode: DmMode::Cartesian,
                 post_passes: 1,
+                window: None,
             },
         );
         let occupied: Vec<(usize, usize)> = (0..35)

@@ -170,6 +170,10 @@ pub struct DmSettings {
     /// Passes of bwmorph `bridge` then `dilate` after the maximum (0
     /// indoors, 2 in the chapter 3 examples).
     pub post_passes: u32,
+    /// Floor scale: the maximum within windows of this many metres along
+    /// each scan line (set it to the sensor's reach); `None`, the thesis's
+    /// whole-line maximum, in every thesis set-up. See [`dm`]'s docs.
+    pub window: Option<f64>,
 }
 
 impl DmSettings {
@@ -181,6 +185,7 @@ impl DmSettings {
                 _ => DmMode::Cartesian,
             },
             post_passes: self.post_passes,
+            window: self.window,
         }
     }
 }
@@ -219,6 +224,7 @@ impl Default for Params {
             dm: DmSettings {
                 layout: DmLayout::Groups,
                 post_passes: 0,
+                window: None,
             },
             atm: AtmParams::default(),
             bu: BuParams::default(),
@@ -987,5 +993,50 @@ mod tests {
         );
         assert_eq!(at(1.2, 0.1), OccupancyGrid::UNKNOWN, "outside every cone");
         assert_eq!(g.get(g.spec().width, 0), None);
+    }
+
+    #[test]
+    fn windowed_dm_keeps_every_wall_along_a_line_that_whole_line_dm_drops() {
+        // Two walls facing -x (at x = 1 and x = 6 m), each seen from 0.5 m
+        // by pairs looking +x along the same rows: one DM group, one line.
+        let mut echoes = Vec::new();
+        for (wall, repeats) in [(1.0, 3), (6.0, 1)] {
+            for k in 0..40 {
+                let at = Point2::new(wall - 0.5, 0.2 + 0.02 * k as f64);
+                for _ in 0..repeats {
+                    echoes.push(Echo::monostatic(at, 0.0, BEAM, 0.5).unwrap());
+                }
+            }
+        }
+        let dm_map = |window: Option<f64>| {
+            let mut params = Params::default();
+            params.dm.window = window;
+            let mut m = Mapper::new(0.01, params).unwrap();
+            m.add_batch(&echoes).unwrap();
+            let map = m.map(Method::Dm).unwrap();
+            let spec = map.spec();
+            let occupied = map.occupied();
+            // Occupied cells within 2 cm of each wall, over the rows both
+            // walls are seen in.
+            let near = |x: f64| {
+                (0..spec.height)
+                    .flat_map(|r| (0..spec.width).map(move |c| (c, r)))
+                    .filter(|&(c, r)| {
+                        let p = spec.cell_centre(c, r);
+                        occupied[spec.index(c, r)]
+                            && (p.x - x).abs() < 0.02
+                            && (0.35..0.85).contains(&p.y)
+                    })
+                    .count()
+            };
+            (near(1.0), near(6.0))
+        };
+        let (a, b) = dm_map(None);
+        assert!(
+            a > 30 && b == 0,
+            "whole lines keep the stronger wall only: {a}, {b}"
+        );
+        let (a, b) = dm_map(Some(2.5));
+        assert!(a > 30 && b > 30, "2.5 m windows keep both walls: {a}, {b}");
     }
 }

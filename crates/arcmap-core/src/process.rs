@@ -140,6 +140,7 @@ impl Params {
                 dm: DmSettings {
                     layout: DmLayout::Radial { centre },
                     post_passes: 2,
+                    window: None,
                 },
                 ..indoor
             }
@@ -150,6 +151,7 @@ impl Params {
                 dm: DmSettings {
                     layout: DmLayout::Single(Doi::Cols),
                     post_passes: 2,
+                    window: None,
                 },
                 ..indoor
             }
@@ -492,6 +494,7 @@ mod tests {
             params.dm = DmSettings {
                 layout,
                 post_passes: 2,
+                window: None,
             };
             let one = all(&params, 1);
             let two = all(&params, 2);
