@@ -19,6 +19,10 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "arcmap", version, about, long_about = None)]
 struct Cli {
+    /// Worker threads for simulation and processing [default: one per core,
+    /// or RAYON_NUM_THREADS]. Outputs are the same with any number.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
     #[command(subcommand)]
     command: Command,
 }
@@ -37,6 +41,15 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if let Err(err) = rayon::ThreadPoolBuilder::new()
+            .num_threads(usize::from(n))
+            .build_global()
+        {
+            eprintln!("arcmap: error: cannot start {n} threads: {err}");
+            std::process::exit(1);
+        }
+    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Inspect(args) => inspect::run(args),

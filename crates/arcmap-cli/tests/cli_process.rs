@@ -306,14 +306,26 @@ fn without_timings(text: &str) -> String {
 }
 
 #[test]
+fn zero_threads_is_refused() {
+    let o = arcmap(&["--threads", "0", "process", "-i", "x.mcap", "--out", "x"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "a usage error, as clap reports them"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--threads"));
+}
+
+#[test]
 fn one_and_two_threads_give_the_same_report_and_pictures() {
     let mut texts = Vec::new();
     let mut dirs = Vec::new();
     for threads in ["1", "2"] {
         let out = scratch().join(format!("threads-{threads}"));
         let o = Command::new(BIN)
-            .env("RAYON_NUM_THREADS", threads)
             .args([
+                "--threads",
+                threads,
                 "process",
                 "--method",
                 "all",
