@@ -57,7 +57,7 @@
 //! # Ok::<(), arcmap_core::echolog::EchoLogError>(())
 //! ```
 
-use crate::echo::{Echo, Firing};
+use crate::echo::{Echo, Firing, PairPose};
 use crate::geometry::Point2;
 use crate::scenario::EchoSet;
 use crate::scenario::Scenario;
@@ -196,8 +196,10 @@ fn mcap_write_error(e: mcap::McapError) -> EchoLogError {
 }
 
 /// The Metadata record of a scenario: the full JSON and readable keys.
-fn scenario_metadata(set: &EchoSet) -> Result<BTreeMap<String, String>, EchoLogError> {
-    let s = &set.scenario;
+fn scenario_metadata(
+    s: &Scenario,
+    echo_count: usize,
+) -> Result<BTreeMap<String, String>, EchoLogError> {
     let json = serde_json::to_string(s)
         .map_err(|e| EchoLogError::Unwritable(format!("scenario does not serialise: {e}")))?;
     let mut m = BTreeMap::new();
@@ -208,7 +210,7 @@ fn scenario_metadata(set: &EchoSet) -> Result<BTreeMap<String, String>, EchoLogE
     m.insert("seed".to_string(), s.seed.to_string());
     m.insert("arcmap_version".to_string(), s.arcmap_version.clone());
     m.insert("pose_count".to_string(), s.poses.len().to_string());
-    m.insert("echo_count".to_string(), set.echoes.len().to_string());
+    m.insert("echo_count".to_string(), echo_count.to_string());
     Ok(m)
 }
 
@@ -237,8 +239,24 @@ pub fn write_echo_set_stream<W: Write>(set: &EchoSet, w: W) -> Result<(), EchoLo
             set.echoes.len()
         )));
     }
-    let metadata = scenario_metadata(set)?;
+    let metadata = scenario_metadata(&set.scenario, set.echoes.len())?;
+    let (mut writer, channel_id) = start_log(w, Some(metadata))?;
+    let mut buf = Vec::with_capacity(512);
+    for (index, e) in set.echoes.iter().enumerate() {
+        write_echo_message(&mut writer, channel_id, index as u32, e, &mut buf)?;
+    }
+    finish_log(writer).map(drop)
+}
 
+/// The MCAP writer of a log, on any output.
+type LogWriter<W> = mcap::Writer<mcap::write::NoSeek<std::io::BufWriter<W>>>;
+
+/// Opens a log: the header, the scenario `metadata` when known up front,
+/// the echo schema and channel. Returns the writer and the channel id.
+fn start_log<W: Write>(
+    w: W,
+    metadata: Option<BTreeMap<String, String>>,
+) -> Result<(LogWriter<W>, u16), EchoLogError> {
     let out = std::io::BufWriter::new(w);
     let options = mcap::WriteOptions::new()
         .compression(None)
@@ -248,40 +266,153 @@ pub fn write_echo_set_stream<W: Write>(set: &EchoSet, w: W) -> Result<(), EchoLo
     let mut writer = options
         .create(mcap::write::NoSeek::new(out))
         .map_err(mcap_write_error)?;
-    writer
-        .write_metadata(&mcap::records::Metadata {
-            name: SCENARIO_METADATA.to_string(),
-            metadata,
-        })
-        .map_err(mcap_write_error)?;
+    if let Some(metadata) = metadata {
+        write_scenario(&mut writer, metadata)?;
+    }
     let schema_id = writer
         .add_schema(ECHO_SCHEMA_NAME, "jsonschema", ECHO_SCHEMA.as_bytes())
         .map_err(mcap_write_error)?;
     let channel_id = writer
         .add_channel(schema_id, ECHO_TOPIC, "json", &BTreeMap::new())
         .map_err(mcap_write_error)?;
-    let mut buf = Vec::with_capacity(512);
-    for (index, e) in set.echoes.iter().enumerate() {
-        buf.clear();
-        serde_json::to_writer(&mut buf, &EchoMessage::from_echo(e)).map_err(|err| {
-            EchoLogError::Unwritable(format!("echo {index} does not serialise: {err}"))
-        })?;
-        // `as` saturates: negative times become 0 ns, the JSON keeps them.
-        let ns = (e.time * 1e9).round() as u64;
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: index as u32,
-            log_time: ns,
-            publish_time: ns,
-        };
-        writer
-            .write_to_known_channel(&header, &buf)
-            .map_err(mcap_write_error)?;
-    }
+    Ok((writer, channel_id))
+}
+
+fn write_scenario<W: Write>(
+    writer: &mut LogWriter<W>,
+    metadata: BTreeMap<String, String>,
+) -> Result<(), EchoLogError> {
+    writer
+        .write_metadata(&mcap::records::Metadata {
+            name: SCENARIO_METADATA.to_string(),
+            metadata,
+        })
+        .map_err(mcap_write_error)
+}
+
+/// One echo message; `buf` is reused between calls.
+fn write_echo_message<W: Write>(
+    writer: &mut LogWriter<W>,
+    channel_id: u16,
+    sequence: u32,
+    e: &Echo,
+    buf: &mut Vec<u8>,
+) -> Result<(), EchoLogError> {
+    buf.clear();
+    serde_json::to_writer(&mut *buf, &EchoMessage::from_echo(e)).map_err(|err| {
+        EchoLogError::Unwritable(format!("echo {sequence} does not serialise: {err}"))
+    })?;
+    // `as` saturates: negative times become 0 ns, the JSON keeps them.
+    let ns = (e.time * 1e9).round() as u64;
+    let header = mcap::records::MessageHeader {
+        channel_id,
+        sequence,
+        log_time: ns,
+        publish_time: ns,
+    };
+    writer
+        .write_to_known_channel(&header, buf)
+        .map_err(mcap_write_error)
+}
+
+/// Writes the summary and flushes; returns the output.
+fn finish_log<W: Write>(mut writer: LogWriter<W>) -> Result<W, EchoLogError> {
     writer.finish().map_err(mcap_write_error)?;
     let mut out = writer.into_inner().into_inner();
     out.flush()?;
-    Ok(())
+    out.into_inner()
+        .map_err(|e| EchoLogError::Io(e.into_error()))
+}
+
+/// An echo log written as the echoes come, for a robot that logs while it
+/// maps: [`EchoLogWriter::write`] appends one echo message at once (nothing
+/// of the run is kept but the poses), [`EchoLogWriter::finish`] writes the
+/// scenario and the summary.
+///
+/// Choice: the scenario record comes *after* the messages here, as its
+/// poses and counts are known only at the end; [`read_echo_set`] accepts it
+/// anywhere. The log is otherwise the format above, so `arcmap process`
+/// and `inspect` read it as any other (only its bytes differ from
+/// [`write_echo_set_stream`]'s for the same set).
+///
+/// ```
+/// use arcmap_core::echolog::{read_echo_set, EchoLogWriter};
+/// use arcmap_core::{Aabb, Echo, PairPose, Point2, PlannerKind, Scenario, SensorParams, World};
+/// let world = World {
+///     name: "robot".into(), bounds: Aabb::new((0.0, 0.0), (1.0, 1.0)),
+///     segments: vec![], solids: vec![], scoring: arcmap_core::world::Scoring::None,
+/// };
+/// let scenario = Scenario {
+///     world, planner: PlannerKind::Given, sensor: SensorParams::default(), seed: 0,
+///     arcmap_version: arcmap_core::VERSION.into(), poses: vec![],
+/// };
+/// let mut log = EchoLogWriter::new(Vec::new(), scenario)?;
+/// let at = Point2::new(0.5, 0.5);
+/// log.add_pose(PairPose { id: 0, position: at, bearing: 0.0, time: 0.0 });
+/// log.write(&Echo::monostatic(at, 0.0, 0.218, 0.4)?)?;
+/// let bytes = log.finish()?;
+/// assert_eq!(read_echo_set(&bytes[..])?.echoes.len(), 1);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub struct EchoLogWriter<W: Write> {
+    writer: LogWriter<W>,
+    channel_id: u16,
+    scenario: Scenario,
+    count: u32,
+    buf: Vec<u8>,
+}
+
+impl<W: Write> EchoLogWriter<W> {
+    /// Starts a log on `w` for `scenario` (its poses may be empty and grow
+    /// with [`EchoLogWriter::add_pose`]).
+    pub fn new(w: W, scenario: Scenario) -> Result<EchoLogWriter<W>, EchoLogError> {
+        let (writer, channel_id) = start_log(w, None)?;
+        Ok(EchoLogWriter {
+            writer,
+            channel_id,
+            scenario,
+            count: 0,
+            buf: Vec::with_capacity(512),
+        })
+    }
+
+    /// Records a pose of the pair (kept until [`EchoLogWriter::finish`]
+    /// writes them with the scenario).
+    pub fn add_pose(&mut self, pose: PairPose) {
+        self.scenario.poses.push(pose);
+    }
+
+    /// Appends one echo. An invalid echo, or one of a pose not added, is an
+    /// error and is not written; the log stays usable.
+    pub fn write(&mut self, echo: &Echo) -> Result<(), EchoLogError> {
+        let index = self.count;
+        echo.validate()
+            .map_err(|err| err.to_string())
+            .and_then(|()| check_pair_id(echo, &self.scenario))
+            .map_err(|reason| EchoLogError::Unwritable(format!("echo {index}: {reason}")))?;
+        if index == u32::MAX {
+            return Err(EchoLogError::Unwritable(
+                "more echoes than the 32-bit message sequence holds".into(),
+            ));
+        }
+        write_echo_message(
+            &mut self.writer,
+            self.channel_id,
+            index,
+            echo,
+            &mut self.buf,
+        )?;
+        self.count += 1;
+        Ok(())
+    }
+
+    /// Writes the scenario (with its poses and the echo count) and the
+    /// summary; returns the output.
+    pub fn finish(mut self) -> Result<W, EchoLogError> {
+        let metadata = scenario_metadata(&self.scenario, self.count as usize)?;
+        write_scenario(&mut self.writer, metadata)?;
+        finish_log(self.writer)
+    }
 }
 
 /// Writes `set` to a new file at `path` (replacing one that exists). For
@@ -593,6 +724,28 @@ mod tests {
     }
 
     #[test]
+    fn a_log_written_echo_by_echo_reads_back_as_the_set() {
+        let set = sample_set();
+        let mut scenario = set.scenario.clone();
+        let poses = std::mem::take(&mut scenario.poses);
+        let mut log = EchoLogWriter::new(Vec::new(), scenario).unwrap();
+        for pose in &poses {
+            log.add_pose(*pose);
+        }
+        let mut bad = set.echoes[0];
+        bad.path_length = -1.0;
+        for (k, e) in set.echoes.iter().enumerate() {
+            if k == 1 {
+                // Refused, and the log goes on.
+                assert!(matches!(log.write(&bad), Err(EchoLogError::Unwritable(_))));
+            }
+            log.write(e).unwrap();
+        }
+        let bytes = log.finish().unwrap();
+        assert_eq!(read_echo_set(&bytes[..]).unwrap(), set);
+    }
+
+    #[test]
     fn stream_roundtrip_is_exact() {
         let set = sample_set();
         let bytes = to_bytes(&set);
@@ -773,7 +926,10 @@ mod tests {
     fn handmade_log_with_the_same_content_reads_back() {
         // Another writer's layout (seeking, chunk sizes) reads the same.
         let set = sample_set();
-        let bytes = handmade(scenario_metadata(&set).unwrap(), &messages_of(&set));
+        let bytes = handmade(
+            scenario_metadata(&set.scenario, set.echoes.len()).unwrap(),
+            &messages_of(&set),
+        );
         assert_eq!(read_echo_set(&bytes[..]).unwrap(), set);
     }
 
@@ -784,7 +940,10 @@ mod tests {
         let mut v: serde_json::Value = serde_json::from_slice(&msgs[3]).unwrap();
         v["path_length"] = serde_json::json!(-0.5);
         msgs[3] = serde_json::to_vec(&v).unwrap();
-        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let bytes = handmade(
+            scenario_metadata(&set.scenario, set.echoes.len()).unwrap(),
+            &msgs,
+        );
         let e = read_echo_set(&bytes[..]).unwrap_err();
         assert!(
             matches!(e, EchoLogError::InvalidEcho { index: 3, .. }),
@@ -798,7 +957,10 @@ mod tests {
         let pos = text.find("\"path_length\":").unwrap() + "\"path_length\":".len();
         let end = pos + text[pos..].find(',').unwrap();
         msgs[5] = format!("{}NaN{}", &text[..pos], &text[end..]).into_bytes();
-        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let bytes = handmade(
+            scenario_metadata(&set.scenario, set.echoes.len()).unwrap(),
+            &msgs,
+        );
         let e = read_echo_set(&bytes[..]).unwrap_err();
         assert!(
             matches!(e, EchoLogError::InvalidEcho { index: 5, .. }),
@@ -828,7 +990,10 @@ mod tests {
         let mut v: serde_json::Value = serde_json::from_slice(&msgs[1]).unwrap();
         v["pair_id"] = serde_json::json!(1000);
         msgs[1] = serde_json::to_vec(&v).unwrap();
-        let bytes = handmade(scenario_metadata(&set).unwrap(), &msgs);
+        let bytes = handmade(
+            scenario_metadata(&set.scenario, set.echoes.len()).unwrap(),
+            &msgs,
+        );
         let e = read_echo_set(&bytes[..]).unwrap_err();
         assert!(
             matches!(e, EchoLogError::InvalidEcho { index: 1, .. }),
@@ -839,7 +1004,7 @@ mod tests {
     #[test]
     fn unsupported_version_and_missing_metadata_are_refused() {
         let set = sample_set();
-        let mut md = scenario_metadata(&set).unwrap();
+        let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
         md.insert("format_version".into(), "99".into());
         let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
         assert!(
@@ -847,12 +1012,12 @@ mod tests {
             "{e}"
         );
 
-        let mut md = scenario_metadata(&set).unwrap();
+        let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
         md.remove("scenario");
         let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
         assert!(matches!(e, EchoLogError::InvalidScenario(_)), "{e}");
 
-        let mut md = scenario_metadata(&set).unwrap();
+        let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
         md.insert("echo_count".into(), "1".into());
         let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
         assert!(matches!(e, EchoLogError::Corrupt(_)), "{e}");
