@@ -428,16 +428,27 @@ impl Mapper {
             width: 2 * REACH,
             height: 2 * REACH,
         };
-        Mapper::on(lattice, true, params)
+        Mapper::on(lattice, true, params, true)
     }
 
     /// A mapper on a fixed grid (the thesis's arrays): one dense array per
     /// map, arcs outside the grid clipped.
     pub fn with_grid(spec: GridSpec, params: Params) -> Result<Mapper, MapperError> {
-        Mapper::on(spec, false, params)
+        Mapper::on(spec, false, params, true)
     }
 
-    fn on(lattice: GridSpec, tiled: bool, params: Params) -> Result<Mapper, MapperError> {
+    /// A fixed-grid mapper without BU's arrays, for `process::prepare`,
+    /// whose BU runs from the echoes inside the thesis's timing.
+    pub(crate) fn for_prepare(spec: GridSpec, params: Params) -> Result<Mapper, MapperError> {
+        Mapper::on(spec, false, params, false)
+    }
+
+    fn on(
+        lattice: GridSpec,
+        tiled: bool,
+        params: Params,
+        keep_bu: bool,
+    ) -> Result<Mapper, MapperError> {
         let groups = match params.dm.layout {
             DmLayout::Groups => Some([
                 Store::new(&lattice, tiled)?,
@@ -450,19 +461,17 @@ impl Mapper {
         Ok(Mapper {
             votes: Store::new(&lattice, tiled)?,
             groups,
-            bu: Some([Store::new(&lattice, tiled)?, Store::new(&lattice, tiled)?]),
+            bu: if keep_bu {
+                Some([Store::new(&lattice, tiled)?, Store::new(&lattice, tiled)?])
+            } else {
+                None
+            },
             params,
             lattice,
             tiled,
             arcs: Vec::new(),
             echo_count: 0,
         })
-    }
-
-    /// The same mapper without BU's arrays, for `process::prepare`, whose
-    /// BU runs from the echoes inside the thesis's timing.
-    pub(crate) fn without_bu(self) -> Mapper {
-        Mapper { bu: None, ..self }
     }
 
     /// How far a growing mapper reaches from the origin in every direction,
@@ -969,6 +978,10 @@ mod tests {
         assert!(Mapper::new(f64::NAN, Params::default()).is_err());
         // An empty mapper still answers, with an empty map.
         assert_eq!(m.map(Method::Vt).unwrap().count_occupied(), 0);
+        // process::prepare's mapper keeps no BU state, and says so.
+        let prep = Mapper::for_prepare(room_spec(), Params::default()).unwrap();
+        assert_eq!(prep.map(Method::Bu), Err(MapperError::NotKept(Method::Bu)));
+        assert!(prep.occupancy_grid().is_err());
     }
 
     #[test]

@@ -253,7 +253,7 @@ pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepare
     validate_echoes(&set.echoes)?;
     // BU is timed from the echoes in `run`, as the thesis did, so the
     // mapper's own BU arrays are not needed here.
-    let mut mapper = Mapper::with_grid(spec, params.clone())?.without_bu();
+    let mut mapper = Mapper::for_prepare(spec, params.clone())?;
     mapper.add_batch(&set.echoes)?;
     Ok(Prepared {
         spec,
