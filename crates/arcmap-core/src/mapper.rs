@@ -631,14 +631,24 @@ impl Mapper {
                     bu::apply_beams(values, &beams, &lattice, &bu, which)
                 }
                 _ => {
+                    // The factors (the costly part: an atan2 and a sqrt a
+                    // cell) in parallel, a block of beams at a time to bound
+                    // the lists; then applied beam after beam, in order.
                     let w = lattice.width;
-                    let mut cells = Vec::new();
-                    for beam in &beams {
-                        cells.clear();
-                        bu::beam_factors(beam, &lattice, &bu, which, |col, row, q| {
-                            cells.push((row * w + col, q));
-                        });
-                        store.update(&lattice, cells.iter().copied(), bu::combine);
+                    for block in beams.chunks(256) {
+                        let lists: Vec<Vec<(usize, f64)>> = block
+                            .par_iter()
+                            .map(|beam| {
+                                let mut cells = Vec::new();
+                                bu::beam_factors(beam, &lattice, &bu, which, |col, row, q| {
+                                    cells.push((row * w + col, q));
+                                });
+                                cells
+                            })
+                            .collect();
+                        for cells in lists {
+                            store.update(&lattice, cells, bu::combine);
+                        }
                     }
                 }
             }
