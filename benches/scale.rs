@@ -1,0 +1,185 @@
+//! Criterion benchmark `scale` (issue 8): the [`Mapper`] on a generated
+//! office floor, 50 m x 50 m of 5 m rooms with 1 m doors, at 2 cm cells.
+//! Poses on a grid in every room, looking along +-x and +-y with a small
+//! deterministic jitter; echoes from arcmap's simulator (exact geometry).
+//!
+//! Times the batch build (`add_batch`, all echoes), each method's map on the
+//! built state, `add` per echo online, and one refresh (1000 more echoes,
+//! then VT's map). Set-up prints the echo count, the stored cell bytes and
+//! each method's `occupied_detection_pct`, the issue's quality measure.
+//!
+//! `cargo bench --bench scale -- --warm-up-time 1 --measurement-time 5`;
+//! `ARCMAP_SCALE_POSES=N` poses per room side (default 8: about 10^5 echoes;
+//! 25 gives about 10^6); `ARCMAP_SCALE_WINDOW=M` DM's window in metres.
+
+use arcmap_core::mapper::{Mapper, Method, Params};
+use arcmap_core::world::{Scoring, World};
+use arcmap_core::{metrics, Aabb, Echo, PairPose, PlannerKind, Point2, Segment};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+
+const SIDE: f64 = 50.0;
+const ROOM: f64 = 5.0;
+const DOOR: f64 = 1.0;
+
+/// The floor: outer walls, and inner walls on every 5 m line with a door in
+/// the middle of each room's side.
+fn office_floor() -> World {
+    let mut segments = vec![
+        Segment::new((0.0, 0.0), (SIDE, 0.0)),
+        Segment::new((SIDE, 0.0), (SIDE, SIDE)),
+        Segment::new((SIDE, SIDE), (0.0, SIDE)),
+        Segment::new((0.0, SIDE), (0.0, 0.0)),
+    ];
+    let rooms = (SIDE / ROOM) as usize;
+    let gap = (ROOM - DOOR) / 2.0;
+    for i in 1..rooms {
+        let line = i as f64 * ROOM;
+        for j in 0..rooms {
+            let a = j as f64 * ROOM;
+            for (s, e) in [(a, a + gap), (a + gap + DOOR, a + ROOM)] {
+                segments.push(Segment::new((line, s), (line, e)));
+                segments.push(Segment::new((s, line), (e, line)));
+            }
+        }
+    }
+    World {
+        name: "office-floor".into(),
+        bounds: Aabb::new((0.0, 0.0), (SIDE, SIDE)),
+        segments,
+        solids: vec![],
+        scoring: Scoring::None,
+    }
+}
+
+/// `n` x `n` positions per room, four bearings each.
+fn poses(n: usize) -> Vec<PairPose> {
+    let rooms = (SIDE / ROOM) as usize;
+    let mut out = Vec::new();
+    for ry in 0..rooms {
+        for rx in 0..rooms {
+            for j in 0..n {
+                for i in 0..n {
+                    let f = |k: usize| 0.6 + (ROOM - 1.2) * k as f64 / (n - 1).max(1) as f64;
+                    let p = Point2::new(rx as f64 * ROOM + f(i), ry as f64 * ROOM + f(j));
+                    for q in 0..4 {
+                        let id = out.len() as u32;
+                        let jitter = (id as f64 * 0.37).sin() * 0.15;
+                        let bearing = q as f64 * std::f64::consts::FRAC_PI_2 + jitter;
+                        out.push(PairPose {
+                            id,
+                            position: p,
+                            bearing,
+                            time: id as f64 * 0.2,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn params(window: Option<f64>) -> Params {
+    let mut p = Params::default();
+    p.dm.window = window;
+    p
+}
+
+fn built(echoes: &[Echo], params: Params) -> Mapper {
+    let mut m = Mapper::new(0.02, params).unwrap_or_else(|e| panic!("mapper: {e}"));
+    m.add_batch(echoes)
+        .unwrap_or_else(|e| panic!("simulated echoes: {e}"));
+    m
+}
+
+fn benches(c: &mut Criterion) {
+    let per_side = std::env::var("ARCMAP_SCALE_POSES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(8);
+    let world = office_floor();
+    let set = arcmap_sim::simulate_poses(
+        &world,
+        PlannerKind::Given,
+        &Default::default(),
+        0,
+        poses(per_side),
+    )
+    .unwrap_or_else(|e| panic!("simulate: {e}"));
+    let echoes = set.echoes;
+    let (extra, first) = echoes.split_at(1000);
+    // DM's window, metres (ARCMAP_SCALE_WINDOW): by default one room, the
+    // farthest a pair's walls are from the line's other walls facing the
+    // same way.
+    let window = std::env::var("ARCMAP_SCALE_WINDOW")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .or(Some(ROOM));
+    let mapper = built(first, params(window));
+    let spec = mapper.spec().unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "scale: {} echoes, view {} x {} cells, {} MB of cells stored",
+        echoes.len(),
+        spec.width,
+        spec.height,
+        mapper.cell_bytes() / 1_000_000
+    );
+    let whole = built(first, params(None));
+    for (name, m, method) in [
+        ("vt", &mapper, Method::Vt),
+        ("mp", &mapper, Method::Mp),
+        ("dm windowed", &mapper, Method::Dm),
+        ("dm whole-line", &whole, Method::Dm),
+        ("bu", &mapper, Method::Bu),
+    ] {
+        let map = m.map(method).unwrap_or_else(|e| panic!("{e}"));
+        let measures = metrics::evaluate_processed(&map, &world);
+        eprintln!(
+            "scale: {name}: {} cells, {:.1}% of the true faces detected",
+            map.count_occupied(),
+            measures.occupied_detection_pct
+        );
+    }
+    drop(whole);
+
+    let label = format!("{}k", echoes.len() / 1000);
+    let mut group = c.benchmark_group("scale");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(first.len() as u64));
+    group.bench_function(format!("{label}/add_batch"), |b| {
+        b.iter(|| built(first, params(window)))
+    });
+    group.throughput(Throughput::Elements(1));
+    for method in [Method::Vt, Method::Mp, Method::Dm, Method::Bu, Method::Atm] {
+        group.bench_function(format!("{label}/map_{method}"), |b| {
+            b.iter(|| mapper.map(method))
+        });
+    }
+    group.throughput(Throughput::Elements(extra.len() as u64));
+    group.bench_function(format!("{label}/add_1000_online"), |b| {
+        b.iter_batched(
+            || mapper.clone(),
+            |mut m| {
+                for e in extra {
+                    m.add(e).unwrap_or_else(|e| panic!("{e}"));
+                }
+                m
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.bench_function(format!("{label}/refresh_vt_after_1000"), |b| {
+        b.iter_batched(
+            || mapper.clone(),
+            |mut m| {
+                m.add_batch(extra).unwrap_or_else(|e| panic!("{e}"));
+                m.map(Method::Vt)
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.finish();
+}
+
+criterion_group!(scale, benches);
+criterion_main!(scale);
