@@ -681,7 +681,9 @@ impl Mapper {
         Ok((first, spec))
     }
 
-    /// The grid the maps are returned on (see [`Mapper::view`]).
+    /// The grid the maps are returned on: the fixed grid, or the smallest
+    /// tile-aligned grid over every tile written (one tile at the origin
+    /// before any echo).
     pub fn spec(&self) -> Result<GridSpec, MapperError> {
         Ok(self.view()?.1)
     }

@@ -124,7 +124,7 @@ impl Params {
     /// - DM: all echoes in one map scanned radially about the scanner's
     ///   centre (section 3.5), then bridging and dilation twice.
     ///
-    /// In every case arcs follow `sonarPut5` ([`ArcOptions::default`]), and
+    /// In every case arcs follow `sonarPut5` ([`ArcOptions::default`](crate::arc::ArcOptions::default)), and
     /// ATM and BU take their modules' defaults, which document their own
     /// choices.
     pub fn for_scenario(scenario: &Scenario) -> Params {
