@@ -70,7 +70,7 @@
 use crate::arc::ArcOptions;
 use crate::echo::Echo;
 use crate::geometry::Point2;
-use crate::grid::GridSpec;
+use crate::grid::{GridError, GridSpec};
 use crate::map::BinaryMap;
 use crate::morphology::BitImage;
 use crate::votes::{ArcMapError, VoteGrid};
@@ -224,12 +224,24 @@ impl Default for DmParams {
 /// let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 2).unwrap();
 /// let votes = VoteGrid::from_votes(spec, vec![1, 3, 3, 0, 0, 0, 0, 0]).unwrap();
 /// let sub = dm::SubMaps::single(votes, dm::Doi::Rows);
-/// let map = dm::directional_maximum(&sub, &dm::DmParams::default());
+/// let map = dm::directional_maximum(&sub, &dm::DmParams::default())?;
 /// // Row 0: the first of the two 3s; row 1 has no votes and stays empty.
 /// assert_eq!(map.values, vec![0, 1, 0, 0, 0, 0, 0, 0]);
+/// # Ok::<(), arcmap_core::GridError>(())
 /// ```
-pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
+///
+/// A sub-map on another layout than `sub.spec` is an error (it used to give
+/// an empty map without a word).
+pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Result<BinaryMap, GridError> {
     let spec = sub.spec;
+    for (k, (_, g)) in sub.grids.iter().enumerate() {
+        if g.spec != spec || g.votes.len() != spec.len() {
+            return Err(GridError::Invalid(format!(
+                "DM sub-map {k} is on a {} x {} grid, the sub-maps' layout is {} x {}",
+                g.spec.width, g.spec.height, spec.width, spec.height
+            )));
+        }
+    }
     let kept: Vec<Vec<u32>> = match params.mode {
         // All sub-maps in one parallel region (each also splits its lines
         // into tasks); marks are then set in sub-map order.
@@ -237,9 +249,6 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
             .grids
             .par_iter()
             .map(|(doi, grid)| {
-                if grid.spec.width != spec.width || grid.spec.height != spec.height {
-                    return Vec::new(); // not on the common layout
-                }
                 let window = params
                     .window
                     .map(|m| (m / spec.resolution).ceil())
@@ -256,15 +265,10 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
         DmMode::Radial { centre } => match sub.grids.as_slice() {
             [(_, only)] => vec![radial_maxima(only, &centre)],
             grids => {
-                let mut total = match VoteGrid::new(spec) {
-                    Ok(g) => g,
-                    Err(_) => return BinaryMap::empty(spec),
-                };
+                let mut total = VoteGrid::new(spec)?;
                 for (_, g) in grids {
-                    if g.votes.len() == total.votes.len() {
-                        for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
-                            *t = t.saturating_add(v);
-                        }
+                    for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
+                        *t = t.saturating_add(v);
                     }
                 }
                 vec![radial_maxima(&total, &centre)]
@@ -280,7 +284,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
                 }
             }
         }
-        return map;
+        return Ok(map);
     }
     // Post passes on the picture, built straight from the kept cells (no
     // intermediate map to read back).
@@ -296,7 +300,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
     for _ in 0..params.post_passes {
         img = img.bridge().dilate();
     }
-    img.to_map(spec)
+    Ok(img.to_map(spec))
 }
 
 /// What [`row_maxima`], [`col_maxima`] and [`radial_maxima`] return for a
@@ -626,7 +630,8 @@ mod tests {
             (300, 150, Doi::Cols),
         ] {
             let g = random_grid(w, h, 5 + w as u64);
-            let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default());
+            let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default())
+                .unwrap();
             match doi {
                 Doi::Rows => {
                     for r in 0..h {
@@ -688,7 +693,7 @@ mod tests {
             spec: spec(4, 3),
             grids: vec![(Doi::Rows, rows), (Doi::Cols, cols)],
         };
-        let map = directional_maximum(&sub, &DmParams::default());
+        let map = directional_maximum(&sub, &DmParams::default()).unwrap();
         #[rustfmt::skip]
         let expect = vec![
             0, 1, 0, 0,
@@ -720,8 +725,8 @@ mod tests {
                 .unwrap()
                 .install(|| {
                     (
-                        directional_maximum(&sub, &DmParams::default()),
-                        directional_maximum(&sub, &radial),
+                        directional_maximum(&sub, &DmParams::default()).unwrap(),
+                        directional_maximum(&sub, &radial).unwrap(),
                     )
                 })
         };
@@ -753,7 +758,8 @@ mod tests {
                 post_passes: 0,
                 window: None,
             },
-        );
+        )
+        .unwrap();
         assert!(
             kept.iter().all(|&c| c != EMPTY_LINE),
             "every ray crosses the rings"
@@ -807,7 +813,17 @@ mod tests {
                 post_passes: 1,
                 window: None,
             },
-        );
+        )
+        .unwrap();
+
+        // Sub-maps on different grids: an error, not an empty map.
+        let other = VoteGrid::new(spec(5, 4)).unwrap();
+        let mut mixed = sub.clone();
+        mixed.grids.push((Doi::Rows, other));
+        assert!(matches!(
+            directional_maximum(&mixed, &DmParams::default()),
+            Err(GridError::Invalid(_))
+        ));
         let occupied: Vec<(usize, usize)> = (0..35)
             .filter(|&i| map.values[i] > 0)
             .map(|i| (i % 7, i / 7))

@@ -741,7 +741,7 @@ impl Mapper {
             Method::Vt => ProcessedMap::Binary(vt::threshold(&self.votes()?, p.vt_threshold)),
             Method::Mp => ProcessedMap::Binary(mp::process(&self.votes()?, &p.mp)),
             Method::Dm => {
-                ProcessedMap::Binary(dm::directional_maximum(&self.sub_maps()?, &p.dm.params()))
+                ProcessedMap::Binary(dm::directional_maximum(&self.sub_maps()?, &p.dm.params())?)
             }
             Method::Atm => {
                 let spec = self.spec()?;

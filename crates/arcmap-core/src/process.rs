@@ -293,9 +293,8 @@ pub fn run(method: Method, prepared: &Prepared, params: &Params) -> Result<Outco
         Method::Mp => binary(timed(|| mp::process(&prepared.votes, &params.mp))),
         Method::Dm => {
             let dm_params = params.dm.params();
-            binary(timed(|| {
-                dm::directional_maximum(&prepared.sub_maps, &dm_params)
-            }))
+            let (map, cpu) = timed(|| dm::directional_maximum(&prepared.sub_maps, &dm_params));
+            binary((map?, cpu))
         }
         Method::Atm => {
             let (map, cpu) =
