@@ -78,7 +78,7 @@ fn bench_processors(c: &mut Criterion) {
                     Err(e) => panic!("{e}"),
                 };
                 for e in black_box(&case.echoes) {
-                    g.add_echo(e, &opts);
+                    g.add_echo(e, &opts).expect("simulated echoes are valid");
                 }
                 g
             })
@@ -154,6 +154,7 @@ fn bench_processors(c: &mut Criterion) {
                 ),
             },
             post_passes: 2,
+            window: None,
         };
         let whole = SubMaps::single(case.votes.clone(), dm::Doi::Rows);
         group.bench_function(format!("{}/radial_post2", case.name), |b| {

@@ -38,6 +38,25 @@
 //! that cell; rays without votes mark nothing. Sub-maps given for the
 //! Cartesian groups are summed (saturating) to the full arc map first.
 //!
+//! # Windows (floor scale)
+//! One maximum per whole scan line keeps one wall per row (or column) and
+//! group: enough in a room, where each line meets one wall facing each
+//! way, but a floor of many rooms has many walls facing the same way along
+//! one line, and all but the strongest vanish (issue 8 measured 32% of the
+//! true faces on a 50 m floor). With [`DmParams::window`] set, each line is
+//! cut into consecutive windows of that length, counted from where the scan
+//! starts (the left of a row, the top of a column, as the whole-line scan
+//! runs), and each window keeps its own first maximum.
+//!
+//! Choices: fixed windows rather than a sliding one, so each window keeps
+//! exactly one cell as the whole line did (a sliding maximum keeps every
+//! local peak of the clutter) and the cost stays one pass; the length is
+//! the caller's, and the sensor's reach is the natural one: a group's arcs
+//! pile up at the walls within range of its poses, so two walls facing the
+//! same way further apart than the reach fall in different windows. A wall
+//! cut by a window edge keeps a cell on each side. The thesis's rooms keep
+//! the whole-line default, so their maps are unchanged.
+//!
 //! # Post-processing
 //! Chapter 3: "applying the bridging and dilation operations twice": each
 //! of `post_passes` is one `bwmorph(...,'bridge')` then one
@@ -51,9 +70,10 @@
 use crate::arc::ArcOptions;
 use crate::echo::Echo;
 use crate::geometry::Point2;
-use crate::grid::{GridError, GridSpec, VoteGrid};
+use crate::grid::{GridError, GridSpec};
 use crate::map::BinaryMap;
 use crate::morphology::BitImage;
+use crate::votes::{ArcMapError, VoteGrid};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -111,7 +131,8 @@ impl SubMaps {
         spec: GridSpec,
         echoes: &[Echo],
         opts: &ArcOptions,
-    ) -> Result<SubMaps, GridError> {
+    ) -> Result<SubMaps, ArcMapError> {
+        crate::votes::check_echoes(echoes)?;
         let mut groups: [Vec<Echo>; 4] = Default::default();
         for e in echoes {
             groups[direction_group(e.bearing)].push(*e);
@@ -121,6 +142,27 @@ impl SubMaps {
             grids.push((Doi::of_group(g), VoteGrid::from_echoes(spec, group, opts)?));
         }
         Ok(SubMaps { spec, grids })
+    }
+
+    /// Adds one echo's arc to the sub-map of its direction group, as a
+    /// robot's loop would (for sub-maps made by [`SubMaps::from_echoes`]:
+    /// four, in group order). An echo without an arc is an error and adds
+    /// nothing; a single sub-map takes every echo.
+    pub fn add_echo(
+        &mut self,
+        echo: &Echo,
+        opts: &ArcOptions,
+    ) -> Result<(), crate::echo::EchoError> {
+        let arc = crate::arc::Arc::from_echo(echo, opts)?;
+        let k = if self.grids.len() == 4 {
+            direction_group(echo.bearing)
+        } else {
+            0
+        };
+        if let Some((_, grid)) = self.grids.get_mut(k) {
+            grid.add_arc(&arc);
+        }
+        Ok(())
     }
 
     /// One given arc map scanned along `doi` (e.g. a vote-grid PNG with
@@ -155,14 +197,21 @@ pub struct DmParams {
     /// Number of (bridge, then dilate) passes after superposition: 0 in the
     /// rooms (chapter 4), 2 in chapter 3's examples.
     pub post_passes: u32,
+    /// Cartesian mode at floor scale: take the maximum within windows of
+    /// this many metres along each scan line instead of over the whole
+    /// line. `None` (the default) is the thesis's whole-line maximum. See
+    /// [Windows](self#windows-floor-scale).
+    #[serde(default)]
+    pub window: Option<f64>,
 }
 
 impl Default for DmParams {
-    /// The rooms of chapter 4: Cartesian, no post-processing.
+    /// The rooms of chapter 4: Cartesian, whole lines, no post-processing.
     fn default() -> Self {
         DmParams {
             mode: DmMode::Cartesian,
             post_passes: 0,
+            window: None,
         }
     }
 }
@@ -175,12 +224,24 @@ impl Default for DmParams {
 /// let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 2).unwrap();
 /// let votes = VoteGrid::from_votes(spec, vec![1, 3, 3, 0, 0, 0, 0, 0]).unwrap();
 /// let sub = dm::SubMaps::single(votes, dm::Doi::Rows);
-/// let map = dm::directional_maximum(&sub, &dm::DmParams::default());
+/// let map = dm::directional_maximum(&sub, &dm::DmParams::default())?;
 /// // Row 0: the first of the two 3s; row 1 has no votes and stays empty.
 /// assert_eq!(map.values, vec![0, 1, 0, 0, 0, 0, 0, 0]);
+/// # Ok::<(), arcmap_core::GridError>(())
 /// ```
-pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
+///
+/// A sub-map on another layout than `sub.spec` is an error (it used to give
+/// an empty map without a word).
+pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Result<BinaryMap, GridError> {
     let spec = sub.spec;
+    for (k, (_, g)) in sub.grids.iter().enumerate() {
+        if g.spec != spec || g.votes.len() != spec.len() {
+            return Err(GridError::Invalid(format!(
+                "DM sub-map {k} is on a {} x {} grid, the sub-maps' layout is {} x {}",
+                g.spec.width, g.spec.height, spec.width, spec.height
+            )));
+        }
+    }
     let kept: Vec<Vec<u32>> = match params.mode {
         // All sub-maps in one parallel region (each also splits its lines
         // into tasks); marks are then set in sub-map order.
@@ -188,27 +249,26 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
             .grids
             .par_iter()
             .map(|(doi, grid)| {
-                if grid.spec.width != spec.width || grid.spec.height != spec.height {
-                    return Vec::new(); // not on the common layout
-                }
-                match doi {
-                    Doi::Rows => row_maxima(grid),
-                    Doi::Cols => col_maxima(grid),
+                let window = params
+                    .window
+                    .map(|m| (m / spec.resolution).ceil())
+                    .filter(|w| w.is_finite() && *w >= 1.0)
+                    .map(|w| (w as usize).max(1));
+                match (doi, window) {
+                    (Doi::Rows, None) => row_maxima(grid),
+                    (Doi::Cols, None) => col_maxima(grid),
+                    (Doi::Rows, Some(w)) => windowed_row_maxima(grid, w),
+                    (Doi::Cols, Some(w)) => windowed_col_maxima(grid, w),
                 }
             })
             .collect(),
         DmMode::Radial { centre } => match sub.grids.as_slice() {
             [(_, only)] => vec![radial_maxima(only, &centre)],
             grids => {
-                let mut total = match VoteGrid::new(spec) {
-                    Ok(g) => g,
-                    Err(_) => return BinaryMap::empty(spec),
-                };
+                let mut total = VoteGrid::new(spec)?;
                 for (_, g) in grids {
-                    if g.votes.len() == total.votes.len() {
-                        for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
-                            *t = t.saturating_add(v);
-                        }
+                    for (t, &v) in total.votes.iter_mut().zip(&g.votes) {
+                        *t = t.saturating_add(v);
                     }
                 }
                 vec![radial_maxima(&total, &centre)]
@@ -224,7 +284,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
                 }
             }
         }
-        return map;
+        return Ok(map);
     }
     // Post passes on the picture, built straight from the kept cells (no
     // intermediate map to read back).
@@ -240,7 +300,7 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> BinaryMap {
     for _ in 0..params.post_passes {
         img = img.bridge().dilate();
     }
-    img.to_map(spec)
+    Ok(img.to_map(spec))
 }
 
 /// What [`row_maxima`], [`col_maxima`] and [`radial_maxima`] return for a
@@ -306,7 +366,49 @@ pub fn row_maxima(grid: &VoteGrid) -> Vec<u32> {
 /// picture (highest row index first), or [`EMPTY_LINE`] for a column without
 /// votes.
 pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
-    let (w, h) = (grid.spec.width, grid.spec.height);
+    col_maxima_in(grid, 0..grid.spec.height)
+}
+
+/// Per grid row, the first (leftmost) maximum of each window of `window`
+/// cells from the left; windows without votes keep nothing.
+pub fn windowed_row_maxima(grid: &VoteGrid, window: usize) -> Vec<u32> {
+    let w = grid.spec.width;
+    let window = window.max(1);
+    if w == 0 {
+        return Vec::new();
+    }
+    grid.votes
+        .par_chunks(w)
+        .enumerate()
+        .flat_map_iter(|(r, row)| {
+            row.chunks(window).enumerate().filter_map(move |(k, part)| {
+                first_max(part).map(|c| (r * w + k * window + c) as u32)
+            })
+        })
+        .collect()
+}
+
+/// Per grid column, the first maximum from the top of each window of
+/// `window` rows counted from the top of the picture; windows without
+/// votes keep nothing.
+pub fn windowed_col_maxima(grid: &VoteGrid, window: usize) -> Vec<u32> {
+    let h = grid.spec.height;
+    let window = window.max(1);
+    let windows = h.div_ceil(window);
+    (0..windows)
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let top = h - k * window;
+            col_maxima_in(grid, top.saturating_sub(window)..top)
+                .into_iter()
+                .filter(|&c| c != EMPTY_LINE)
+        })
+        .collect()
+}
+
+/// [`col_maxima`] over the rows `rows` only.
+fn col_maxima_in(grid: &VoteGrid, rows: std::ops::Range<usize>) -> Vec<u32> {
+    let (w, h) = (grid.spec.width, rows.len());
     // Bands of columns: each task keeps a running maximum and its row for
     // its columns and walks the rows from the top down, so every access is
     // along a row; strict `>` keeps the first (topmost) maximum, and chunks
@@ -321,7 +423,7 @@ pub fn col_maxima(grid: &VoteGrid) -> Vec<u32> {
             let n = dst.len();
             let mut best = [0u16; BAND];
             let mut arg = [0u32; BAND];
-            for r in (0..h).rev() {
+            for r in rows.clone().rev() {
                 let row = &grid.votes[r * w + c0..r * w + c0 + n];
                 for (k, chunk) in row.chunks(CHUNK).enumerate() {
                     if chunk.iter().fold(0u16, |a, &v| a | v) == 0 {
@@ -448,6 +550,41 @@ mod tests {
         }
     }
 
+    #[test]
+    fn windows_are_whole_lines_when_long_enough_and_each_keeps_its_first_maximum() {
+        for (w, h, seed) in [(37, 23, 1), (300, 5, 2), (4, 290, 3)] {
+            let g = random_grid(w, h, seed);
+            let kept = |v: Vec<u32>| {
+                v.into_iter()
+                    .filter(|&c| c != EMPTY_LINE)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(windowed_row_maxima(&g, w), kept(row_maxima(&g)));
+            let mut whole = kept(col_maxima(&g));
+            whole.sort_unstable();
+            let mut windowed = windowed_col_maxima(&g, h + 7);
+            windowed.sort_unstable();
+            assert_eq!(windowed, whole);
+            // Windows of 5: each is the first maximum of its own cells.
+            for c in windowed_row_maxima(&g, 5) {
+                let (col, row) = (c as usize % w, c as usize / w);
+                let start = col / 5 * 5;
+                let part = &g.votes[row * w + start..row * w + (start + 5).min(w)];
+                let m = *part.iter().max().unwrap();
+                assert_eq!(part.iter().position(|&v| v == m), Some(col - start));
+            }
+            for c in windowed_col_maxima(&g, 5) {
+                let (col, row) = (c as usize % w, c as usize / w);
+                // Windows of rows counted from the top.
+                let k = (h - 1 - row) / 5;
+                let (lo, hi) = ((h - k * 5).saturating_sub(5), h - k * 5);
+                let col_votes: Vec<u16> = (lo..hi).rev().map(|r| g.votes[r * w + col]).collect();
+                let m = *col_votes.iter().max().unwrap();
+                assert_eq!(col_votes.iter().position(|&v| v == m), Some(hi - 1 - row));
+            }
+        }
+    }
+
     fn random_grid(w: usize, h: usize, seed: u64) -> VoteGrid {
         let mut rng = Lcg(seed);
         let votes = (0..w * h)
@@ -493,7 +630,8 @@ mod tests {
             (300, 150, Doi::Cols),
         ] {
             let g = random_grid(w, h, 5 + w as u64);
-            let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default());
+            let map = directional_maximum(&SubMaps::single(g.clone(), doi), &DmParams::default())
+                .unwrap();
             match doi {
                 Doi::Rows => {
                     for r in 0..h {
@@ -555,7 +693,7 @@ mod tests {
             spec: spec(4, 3),
             grids: vec![(Doi::Rows, rows), (Doi::Cols, cols)],
         };
-        let map = directional_maximum(&sub, &DmParams::default());
+        let map = directional_maximum(&sub, &DmParams::default()).unwrap();
         #[rustfmt::skip]
         let expect = vec![
             0, 1, 0, 0,
@@ -578,6 +716,7 @@ mod tests {
                 centre: Point2::new(3.0, 1.2),
             },
             post_passes: 2,
+            window: None,
         };
         let run = |n: usize| {
             rayon::ThreadPoolBuilder::new()
@@ -586,8 +725,8 @@ mod tests {
                 .unwrap()
                 .install(|| {
                     (
-                        directional_maximum(&sub, &DmParams::default()),
-                        directional_maximum(&sub, &radial),
+                        directional_maximum(&sub, &DmParams::default()).unwrap(),
+                        directional_maximum(&sub, &radial).unwrap(),
                     )
                 })
         };
@@ -617,8 +756,10 @@ mod tests {
             &DmParams {
                 mode: DmMode::Radial { centre },
                 post_passes: 0,
+                window: None,
             },
-        );
+        )
+        .unwrap();
         assert!(
             kept.iter().all(|&c| c != EMPTY_LINE),
             "every ray crosses the rings"
@@ -670,8 +811,19 @@ mod tests {
             &DmParams {
                 mode: DmMode::Cartesian,
                 post_passes: 1,
+                window: None,
             },
-        );
+        )
+        .unwrap();
+
+        // Sub-maps on different grids: an error, not an empty map.
+        let other = VoteGrid::new(spec(5, 4)).unwrap();
+        let mut mixed = sub.clone();
+        mixed.grids.push((Doi::Rows, other));
+        assert!(matches!(
+            directional_maximum(&mixed, &DmParams::default()),
+            Err(GridError::Invalid(_))
+        ));
         let occupied: Vec<(usize, usize)> = (0..35)
             .filter(|&i| map.values[i] > 0)
             .map(|i| (i % 7, i / 7))
