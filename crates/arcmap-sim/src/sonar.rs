@@ -356,33 +356,76 @@ fn bistatic_in(
 }
 
 /// The right-angle junctions of `segments`: pairs of segments that share an
-/// end point and are perpendicular there. Whether a junction acts as a
-/// concave corner depends on the observer (see [`corner_reflection`]).
+/// end point (within 1e-9 m) and are perpendicular there. Whether a junction
+/// acts as a concave corner depends on the observer (see
+/// [`corner_reflection`]). Ordered by the first arm, then the second, then
+/// which ends meet (a-a, a-b, b-a, b-b).
+///
+/// End points are hashed to cells a micrometre wide and only end points in
+/// neighbouring cells are compared, so the cost grows with the number of
+/// segments, not its square (a world of 1,000 furniture segments took
+/// seconds with the pairwise comparison).
 pub fn right_angle_corners(segments: &[Segment]) -> Vec<Corner> {
-    let mut out = Vec::new();
-    for i in 0..segments.len() {
-        for j in i + 1..segments.len() {
-            let (si, sj) = (&segments[i], &segments[j]);
-            for (vi, oi) in [(si.a, si.b), (si.b, si.a)] {
-                for (vj, oj) in [(sj.a, sj.b), (sj.b, sj.a)] {
-                    if (vi - vj).norm() > ON_EPS {
-                        continue;
-                    }
-                    let (li, lj) = ((oi - vi).norm(), (oj - vj).norm());
-                    if li == 0.0 || lj == 0.0 {
-                        continue;
-                    }
-                    let (di, dj) = ((oi - vi) / li, (oj - vj) / lj);
-                    if di.dot(&dj).abs() < 1e-9 {
-                        out.push(Corner {
-                            vertex: vi,
-                            arms: [i, j],
-                            dirs: [di, dj],
-                            lengths: [li, lj],
-                        });
-                    }
+    const CELL: f64 = 1e-6; // much wider than ON_EPS: a match is in a neighbouring cell
+    let key = |p: &Point2| ((p.x / CELL).floor() as i64, (p.y / CELL).floor() as i64);
+    // End point `2 i + e` is segment i's a (e = 0) or b (e = 1). Non-finite
+    // end points never make a corner (their directions are NaN), so they
+    // are left out.
+    let end = |k: usize| {
+        let s = &segments[k / 2];
+        if k % 2 == 0 {
+            (s.a, s.b)
+        } else {
+            (s.b, s.a)
+        }
+    };
+    let mut cells: std::collections::HashMap<(i64, i64), Vec<usize>> = Default::default();
+    for k in 0..2 * segments.len() {
+        let (v, _) = end(k);
+        if v.x.is_finite() && v.y.is_finite() {
+            cells.entry(key(&v)).or_default().push(k);
+        }
+    }
+    let mut pairs = Vec::new();
+    for (&(cx, cy), here) in &cells {
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let Some(there) = cells.get(&(cx.saturating_add(dx), cy.saturating_add(dy))) else {
+                    continue;
+                };
+                for &ki in here {
+                    pairs.extend(
+                        there
+                            .iter()
+                            .filter(|&&kj| kj / 2 > ki / 2)
+                            .map(|&kj| (ki, kj)),
+                    );
                 }
             }
+        }
+    }
+    // The pairwise loops' order: by segments (i, j), then ends of i, then of
+    // j; end point numbers sort that way. Saturated keys may meet twice.
+    pairs.sort_unstable_by_key(|&(ki, kj)| (ki / 2, kj / 2, ki % 2, kj % 2));
+    pairs.dedup();
+    let mut out = Vec::new();
+    for (ki, kj) in pairs {
+        let ((vi, oi), (vj, oj)) = (end(ki), end(kj));
+        if (vi - vj).norm() > ON_EPS {
+            continue;
+        }
+        let (li, lj) = ((oi - vi).norm(), (oj - vj).norm());
+        if li == 0.0 || lj == 0.0 {
+            continue;
+        }
+        let (di, dj) = ((oi - vi) / li, (oj - vj) / lj);
+        if di.dot(&dj).abs() < 1e-9 {
+            out.push(Corner {
+                vertex: vi,
+                arms: [ki / 2, kj / 2],
+                dirs: [di, dj],
+                lengths: [li, lj],
+            });
         }
     }
     out

@@ -29,7 +29,9 @@
 //!   20 cm distance"; the code's per-axis box would allow 28 cm) once more
 //!   than 10 steps are made, or at the 100-step limit (the code's
 //!   `while step_no < 100`; a lost-wall move may record its three steps past
-//!   it, as in the code).
+//!   it, as in the code). The code's loop never ends when the robot is
+//!   boxed in (rule (c) turns without recording a step): here four turns in
+//!   place in a row, a full circle with every way blocked, end it too.
 //! - **Ranges** come from [`planner_range`](crate::sonar::planner_range) (nearest hit in the beam, no
 //!   noise; see THESIS-NOTES). A look that meets nothing counts as infinitely
 //!   far (`sonarPut_d` would return 0, which `wall_foll2` treats as a miss in
@@ -229,11 +231,15 @@ pub fn steps(
         kind: StepKind::First,
     }];
 
-    // 3. Follow the wall. `out.len() + 1` is the code's `step_no`.
+    // 3. Follow the wall. `out.len() + 1` is the code's `step_no`. Turns in
+    // place record no step, so they are counted apart: after four in a row
+    // every direction is blocked and no rule can move the robot again.
+    let mut turns_in_place = 0;
     while out.len() + 1 < params.max_steps as usize {
         let ahead = range(&pos, heading);
         let left = range(&pos, heading + FRAC_PI_2);
         if left > params.lost_wall {
+            turns_in_place = 0;
             heading += FRAC_PI_2;
             for m in params.lost_wall_moves {
                 pos += dir(heading) * m;
@@ -244,6 +250,7 @@ pub fn steps(
                 });
             }
         } else if ahead > params.ahead_limit {
+            turns_in_place = 0;
             pos += dir(heading) * params.step;
             pos += dir(heading + FRAC_PI_2) * (left - params.stand_off);
             out.push(Step {
@@ -253,6 +260,10 @@ pub fn steps(
             });
         } else {
             heading -= FRAC_PI_2;
+            turns_in_place += 1;
+            if turns_in_place == 4 {
+                break;
+            }
         }
         if out.len() + 1 > params.min_steps as usize
             && (pos - params.start).norm() < params.stop_radius

@@ -122,3 +122,75 @@ fn indexed_sensor_gives_the_brute_force_echoes_bit_for_bit() {
     assert!(heard > fired / 10 && heard < fired, "{heard} of {fired}");
     assert!(corners_seen > 100, "{corners_seen} corners");
 }
+
+/// The pairwise search `right_angle_corners` replaced, as it was.
+fn corners_pairwise(segments: &[Segment]) -> Vec<arcmap_sim::sonar::Corner> {
+    let mut out = Vec::new();
+    for i in 0..segments.len() {
+        for j in i + 1..segments.len() {
+            let (si, sj) = (&segments[i], &segments[j]);
+            for (vi, oi) in [(si.a, si.b), (si.b, si.a)] {
+                for (vj, oj) in [(sj.a, sj.b), (sj.b, sj.a)] {
+                    if (vi - vj).norm() > 1e-9 {
+                        continue;
+                    }
+                    let (li, lj) = ((oi - vi).norm(), (oj - vj).norm());
+                    if li == 0.0 || lj == 0.0 {
+                        continue;
+                    }
+                    let (di, dj) = ((oi - vi) / li, (oj - vj) / lj);
+                    if di.dot(&dj).abs() < 1e-9 {
+                        out.push(arcmap_sim::sonar::Corner {
+                            vertex: vi,
+                            arms: [i, j],
+                            dirs: [di, dj],
+                            lengths: [li, lj],
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn hashed_corners_are_the_pairwise_corners_in_the_same_order() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut found = 0;
+    for trial in 0..20 {
+        let mut world = random_world(&mut rng, 8.0, 20, 10 + trial);
+        // End points nudged by less than the tolerance (some across a hash
+        // cell's edge), by more than it, repeated segments, a zero-length
+        // one, a star of four arms at one vertex and a non-finite one.
+        let n = world.segments.len();
+        for k in 0..n / 2 {
+            let mut s = world.segments[rng.gen_range(0..n)];
+            let nudge = [1e-10, -4e-10, 5e-7, 2e-9][k % 4];
+            s.a.x += nudge;
+            s.a.y -= nudge;
+            world.segments.push(s);
+        }
+        let p = world.segments[0].a;
+        world.segments.push(Segment::new((p.x, p.y), (p.x, p.y)));
+        for (dx, dy) in [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)] {
+            world
+                .segments
+                .push(Segment::new((5.0, 5.0), (5.0 + dx, 5.0 + dy)));
+        }
+        world
+            .segments
+            .push(Segment::new((f64::NAN, 1.0), (1.0, f64::INFINITY)));
+        let (hashed, pairwise) = (
+            right_angle_corners(&world.segments),
+            corners_pairwise(&world.segments),
+        );
+        assert_eq!(
+            format!("{hashed:?}"),
+            format!("{pairwise:?}"),
+            "trial {trial}"
+        );
+        found += hashed.len();
+    }
+    assert!(found > 500, "{found} corners");
+}

@@ -153,3 +153,30 @@ fn a_world_without_walls_in_reach_is_an_error() {
         "{r:?}"
     );
 }
+
+#[test]
+fn a_robot_boxed_in_stops_instead_of_turning_for_ever() {
+    use arcmap_core::world::Scoring;
+    use arcmap_core::{Aabb, Segment};
+    // A 1.1 m box, the start at its centre: after the first step (to 60 cm
+    // from the nearest wall) every wall is within 60 cm ahead and 80 cm to
+    // the left, so rule (c) turns in place and would turn for ever.
+    let w = World {
+        name: "box".into(),
+        bounds: Aabb::new((0.0, 0.0), (1.1, 1.1)),
+        segments: vec![
+            Segment::new((0.0, 0.0), (1.1, 0.0)),
+            Segment::new((1.1, 0.0), (1.1, 1.1)),
+            Segment::new((1.1, 1.1), (0.0, 1.1)),
+            Segment::new((0.0, 1.1), (0.0, 0.0)),
+        ],
+        solids: Vec::new(),
+        scoring: Scoring::None,
+    };
+    let params = WallFollowParams {
+        start: Point2::new(0.55, 0.55),
+        ..WallFollowParams::default()
+    };
+    let st = steps(&w, &SensorParams::default(), &params).unwrap();
+    assert_eq!(st.len(), 1, "{st:?}");
+}
