@@ -34,7 +34,9 @@ use arcmap_core::{EchoSet, PairPose, PlannerKind, Scenario, SensorModel, SensorP
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     /// The world name is not one of [`WORLD_NAMES`].
-    #[error("unknown world '{0}' (known: room1, room2, room3, example1, example2)")]
+    #[error(
+        "unknown world '{0}' (known: room1, room2, room3, example1, example2, office1x1, office2x2, office4x4)"
+    )]
     UnknownWorld(String),
     /// The planner name is not one of `wf`, `vd`, `rows`, `scanner`.
     #[error("unknown planner '{0}' (known: wf, vd, rows, scanner)")]
@@ -57,10 +59,14 @@ pub enum SimError {
     InvalidWorld(String),
 }
 
-/// The built-in worlds.
+/// The built-in worlds of the thesis.
 pub const WORLD_NAMES: [&str; 5] = ["room1", "room2", "room3", "example1", "example2"];
 
-/// A built-in world by name.
+/// The built-in generated office floors ([`floors::office_floor`] of 1, 2
+/// and 4 tiles a side: 50, 100 and 200 m), for simulation at building scale.
+pub const FLOOR_NAMES: [&str; 3] = ["office1x1", "office2x2", "office4x4"];
+
+/// A built-in world by name: one of [`WORLD_NAMES`] or [`FLOOR_NAMES`].
 pub fn world_by_name(name: &str) -> Result<World, SimError> {
     match name {
         "room1" => Ok(rooms::room(1)),
@@ -68,6 +74,9 @@ pub fn world_by_name(name: &str) -> Result<World, SimError> {
         "room3" => Ok(rooms::room(3)),
         "example1" => Ok(examples::example1()),
         "example2" => Ok(examples::example2()),
+        "office1x1" => Ok(floors::office_floor(1)),
+        "office2x2" => Ok(floors::office_floor(2)),
+        "office4x4" => Ok(floors::office_floor(4)),
         other => Err(SimError::UnknownWorld(other.to_string())),
     }
 }

@@ -93,6 +93,19 @@ impl SegmentIndex {
         index
     }
 
+    /// Whether the box `[min, max]` covers every cell of the grid (so
+    /// [`SegmentIndex::in_box`] returns every indexed segment).
+    pub fn box_covers_all(&self, min: &Point2, max: &Point2) -> bool {
+        let (x0, y0) = self.to_cells(min);
+        let (x1, y1) = self.to_cells(max);
+        x0 <= 0.0 && y0 <= 0.0 && x1 >= self.cols as f64 && y1 >= self.rows as f64
+    }
+
+    /// Edge of the grid's cells, metres.
+    pub fn cell_size(&self) -> f64 {
+        self.cell
+    }
+
     fn cell_list(&self, c: usize, r: usize) -> &[u32] {
         let k = r * self.cols + c;
         &self.ids[self.starts[k] as usize..self.starts[k + 1] as usize]

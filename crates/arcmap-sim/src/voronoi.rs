@@ -79,6 +79,7 @@
 //! returns metres) of the nearest gets a pose, so a sample on an edge
 //! between two parallel walls gives two poses.
 
+use crate::segment_index::SegmentIndex;
 use crate::SimError;
 use arcmap_core::geometry::{wrap_angle, Aabb, Segment};
 use arcmap_core::{GridSpec, PairPose, Point2, SensorParams, Vector2, World};
@@ -87,12 +88,20 @@ use rayon::prelude::*;
 /// Parameters of Voronoi tracing; defaults are the thesis's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VoronoiParams {
-    /// Cell size of the raster the diagram is traced on, metres (1 cm, the
-    /// thesis's pixel).
+    /// Finest cell size of the raster the diagram is traced on, metres (1 cm,
+    /// the thesis's pixel); a world larger than [`MAX_RASTER_CELLS`] cells at
+    /// this size is traced on coarser cells (see [`raster_resolution`]).
     pub resolution: f64,
-    /// Number of measurements (poses) to thin the samples to (the text:
-    /// "around 400", comparable to wall following).
+    /// Number of measurements (poses) to thin the samples to, at least (the
+    /// text: "around 400", comparable to wall following).
     pub target_measurements: usize,
+    /// Measurements per metre of diagram in a world larger than the
+    /// thesis's rooms, whose target is the larger of this times the
+    /// diagram's length and [`VoronoiParams::target_measurements`] (2 per
+    /// metre: an office floor's diagram is tens of metres per room, and
+    /// the thesis's density, about 40 per metre, would give a 200 m floor
+    /// hundreds of thousands of poses).
+    pub measurements_per_metre: f64,
     /// Samples closer than this to a corner are removed, metres (30 cm).
     pub corner_clearance: f64,
     /// Directions whose range is within this of the nearest get a pose too,
@@ -100,7 +109,7 @@ pub struct VoronoiParams {
     pub tie_tolerance: f64,
     /// Two neighbouring cells are on the diagram when their nearest wall
     /// points are farther apart than this, metres (the λ of the λ-medial
-    /// axis; 5 cm, five cells).
+    /// axis; 5 cm, five cells), or than five cells on a coarser raster.
     pub min_generator_separation: f64,
     /// Samples keep at least this far from every wall, metres (10 cm, about
     /// a small platform's radius). A guard for user worlds: in rooms 1-3 the
@@ -114,12 +123,27 @@ impl Default for VoronoiParams {
         VoronoiParams {
             resolution: 0.01,
             target_measurements: 400,
+            measurements_per_metre: 2.0,
             corner_clearance: 0.30,
             tie_tolerance: 0.10,
             min_generator_separation: 0.05,
             min_clearance: 0.10,
         }
     }
+}
+
+/// Most cells of the raster the diagram is traced on: a world that would
+/// need more at [`VoronoiParams::resolution`] gets coarser cells (4 million:
+/// 10 cm cells on a 200 m floor; the thesis's rooms, 76,000 cells at 1 cm,
+/// keep their pixel).
+pub const MAX_RASTER_CELLS: f64 = 4e6;
+
+/// The cell size the diagram of a world with `bounds` is traced on: the
+/// finest of `finest` and the size that keeps the raster within
+/// [`MAX_RASTER_CELLS`], so time and memory grow with the world's area at
+/// most up to that bound.
+pub fn raster_resolution(bounds: &Aabb, finest: f64) -> f64 {
+    finest.max((bounds.width() * bounds.height() / MAX_RASTER_CELLS).sqrt())
 }
 
 /// The four axis directions of `voron2` (`direc=[0,90,180,270]`), radians.
@@ -148,13 +172,14 @@ pub fn plan(
         why,
     };
     check_params(params).map_err(unsupported)?;
-    let candidates = diagram_candidates(world, params).map_err(unsupported)?;
+    let resolution = raster_resolution(&world.bounds, params.resolution);
+    let candidates = diagram_candidates(world, params, resolution).map_err(unsupported)?;
     if candidates.is_empty() {
         return Err(unsupported(
             "the Voronoi diagram has no point far enough from the corners and walls".into(),
         ));
     }
-    let samples = thin(&candidates, params);
+    let samples = thin(&candidates, params, resolution);
     let mut chosen: Vec<Candidate> = samples.iter().map(|&i| candidates[i]).collect();
     // voron2's order: its diagram points come sorted by x, then y.
     chosen.sort_by(|a, b| {
@@ -202,6 +227,12 @@ fn check_params(p: &VoronoiParams) -> Result<(), String> {
             ));
         }
     }
+    if !(p.measurements_per_metre.is_finite() && p.measurements_per_metre >= 0.0) {
+        return Err(format!(
+            "measurements_per_metre must be a non-negative number, got {}",
+            p.measurements_per_metre
+        ));
+    }
     if p.target_measurements == 0 {
         return Err("target_measurements must be at least 1".into());
     }
@@ -232,22 +263,80 @@ fn pose_count(c: &Candidate, tolerance: f64) -> usize {
 
 /// Exact range from `origin` along `dir` (a unit vector) to the nearest
 /// segment, if any.
+#[cfg(test)]
 fn ray_range(segments: &[Segment], origin: &Point2, dir: &Vector2) -> Option<f64> {
     let mut best: Option<f64> = None;
     for s in segments {
+        ray_step(s, origin, dir, &mut best);
+    }
+    best
+}
+
+/// [`ray_range`] over the segments `index` finds along the ray (all of
+/// them are inside the index's grid, so a walk to `reach` past it misses
+/// none; the nearest is the same whatever the order they come in).
+fn ray_range_in(
+    segments: &[Segment],
+    index: &SegmentIndex,
+    origin: &Point2,
+    dir: &Vector2,
+    reach: f64,
+) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    index.any_along(origin, &(origin + dir * reach), |i| {
+        ray_step(&segments[i as usize], origin, dir, &mut best);
+        false
+    });
+    best
+}
+
+/// Keeps in `best` the nearer of it and where the ray meets `s`.
+fn ray_step(s: &Segment, origin: &Point2, dir: &Vector2, best: &mut Option<f64>) {
+    {
         let e = s.b - s.a;
         let denom = dir.x * e.y - dir.y * e.x;
         if denom.abs() < 1e-12 {
-            continue; // parallel: a grazing ray registers nothing
+            return; // parallel: a grazing ray registers nothing
         }
         let w = s.a - origin;
         let t = (w.x * e.y - w.y * e.x) / denom;
         let u = (w.x * dir.y - w.y * dir.x) / denom;
         if t > 1e-9 && (-1e-9..=1.0 + 1e-9).contains(&u) && best.is_none_or(|b| t < b) {
-            best = Some(t);
+            *best = Some(t);
         }
     }
-    best
+}
+
+/// The nearest point of the walls to `c` and its distance: the first
+/// nearest in wall order, as a fold over every wall finds it. The walls
+/// searched are those `index` has in a box around `c`, doubled until the
+/// nearest lies within the box's half-width (then no wall outside the box
+/// can be as near) or the box covers the grid.
+fn nearest_wall_point(
+    walls: &[Segment],
+    index: &SegmentIndex,
+    c: &Point2,
+    near: &mut Vec<u32>,
+) -> (Point2, f64) {
+    let mut half = index.cell_size();
+    loop {
+        let (lo, hi) = (
+            Point2::new(c.x - half, c.y - half),
+            Point2::new(c.x + half, c.y + half),
+        );
+        index.in_box(&lo, &hi, near);
+        let best = near
+            .iter()
+            .map(|&i| {
+                let p = walls[i as usize].closest_point(c);
+                (p, (p - c).norm())
+            })
+            .fold((*c, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+        if best.1 <= half || index.box_covers_all(&lo, &hi) || !half.is_finite() {
+            return best;
+        }
+        half *= 2.0;
+    }
 }
 
 /// The walls the diagram is taken of: the reflecting segments, plus the
@@ -344,13 +433,18 @@ fn free_space(world: &World, spec: &GridSpec) -> Vec<bool> {
 
 /// The diagram's cells that may be sampled (free, clear of walls and
 /// corners), with their axial ranges, in row-major order.
-fn diagram_candidates(world: &World, params: &VoronoiParams) -> Result<Vec<Candidate>, String> {
-    let spec =
-        GridSpec::around(&world.bounds, 0.0, params.resolution).map_err(|e| e.to_string())?;
+fn diagram_candidates(
+    world: &World,
+    params: &VoronoiParams,
+    resolution: f64,
+) -> Result<Vec<Candidate>, String> {
+    let spec = GridSpec::around(&world.bounds, 0.0, resolution).map_err(|e| e.to_string())?;
     let walls = generators(world);
     if walls.is_empty() {
         return Err("the world has no walls".into());
     }
+    let wall_index = SegmentIndex::new(&walls);
+    let segment_index = SegmentIndex::new(&world.segments);
     let free = free_space(world, &spec);
     let w = spec.width;
     // Exact nearest wall point of every free cell (NaN elsewhere), by rows
@@ -359,25 +453,22 @@ fn diagram_candidates(world: &World, params: &VoronoiParams) -> Result<Vec<Candi
     let nearest: Vec<(Point2, f64)> = (0..spec.height)
         .into_par_iter()
         .flat_map_iter(|row| {
-            let walls = &walls;
-            let free = &free;
+            let (walls, free, wall_index) = (&walls, &free, &wall_index);
+            let mut near = Vec::new();
             (0..w).map(move |col| {
                 let c = spec.cell_centre(col, row);
                 if !free[spec.index(col, row)] {
                     return (Point2::new(f64::NAN, f64::NAN), f64::NAN);
                 }
-                walls
-                    .iter()
-                    .map(|s| {
-                        let p = s.closest_point(&c);
-                        (p, (p - c).norm())
-                    })
-                    .fold((c, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+                nearest_wall_point(walls, wall_index, &c, &mut near)
             })
         })
         .collect();
     let mut ridge = vec![false; nearest.len()];
-    let lambda = params.min_generator_separation;
+    // λ is five cells on a raster coarser than 1 cm: neighbouring cells
+    // along a straight wall have nearest points one cell apart, and a λ
+    // below that would put every cell on the diagram.
+    let lambda = params.min_generator_separation.max(5.0 * resolution);
     for row in 0..spec.height {
         for col in 0..w {
             let i = spec.index(col, row);
@@ -403,6 +494,8 @@ fn diagram_candidates(world: &World, params: &VoronoiParams) -> Result<Vec<Candi
         .iter()
         .map(|d| Vector2::new(d.to_radians().cos(), d.to_radians().sin()))
         .collect();
+    // Past the bounds' diagonal a ray has left every segment's cells.
+    let reach = 2.0 * (world.bounds.width() + world.bounds.height());
     let candidates = (0..nearest.len())
         .filter(|&i| ridge[i] && nearest[i].1 >= params.min_clearance)
         .filter_map(|i| {
@@ -417,7 +510,7 @@ fn diagram_candidates(world: &World, params: &VoronoiParams) -> Result<Vec<Candi
             // Aim at what can echo: the reflecting segments, not the bounds'
             // edges that close a world of thin surfaces.
             for (r, dir) in ranges.iter_mut().zip(&axes) {
-                *r = ray_range(&world.segments, &position, dir);
+                *r = ray_range_in(&world.segments, &segment_index, &position, dir, reach);
             }
             ranges
                 .iter()
@@ -459,18 +552,25 @@ fn select(candidates: &[Candidate], spacing: f64) -> Vec<usize> {
     kept
 }
 
-/// The samples whose measurement count is nearest the target.
-fn thin(candidates: &[Candidate], params: &VoronoiParams) -> Vec<usize> {
+/// The samples whose measurement count is nearest the target: the larger of
+/// [`VoronoiParams::target_measurements`] and
+/// [`VoronoiParams::measurements_per_metre`] times the diagram's length
+/// (its cells times their size; in the thesis's rooms, about 10 m, so the
+/// target stays 400).
+fn thin(candidates: &[Candidate], params: &VoronoiParams, resolution: f64) -> Vec<usize> {
     let count = |sel: &[usize]| -> usize {
         sel.iter()
             .map(|&i| pose_count(&candidates[i], params.tie_tolerance))
             .sum()
     };
-    let target = params.target_measurements;
+    let length = candidates.len() as f64 * resolution;
+    let target = params
+        .target_measurements
+        .max((params.measurements_per_metre * length).round() as usize);
     // Counts fall (not always strictly) as the spacing grows: bisect for
     // the smallest spacing whose count is at most the target, and keep the
     // best of every spacing tried.
-    let (mut lo, mut hi) = (params.resolution * 0.5, 10.0_f64);
+    let (mut lo, mut hi) = (resolution * 0.5, 10.0_f64);
     let mut best = select(candidates, lo);
     let mut best_err = count(&best).abs_diff(target);
     for _ in 0..40 {
