@@ -120,9 +120,11 @@ pub fn plan(
     sensor: &SensorParams,
 ) -> Result<Vec<PairPose>, SimError> {
     match planner {
-        PlannerKind::WallFollowing => {
-            wall_follow::plan(world, sensor, &wall_follow::WallFollowParams::default())
-        }
+        PlannerKind::WallFollowing => wall_follow::plan(
+            world,
+            sensor,
+            &wall_follow::WallFollowParams::for_world(world),
+        ),
         PlannerKind::VoronoiTracing => {
             voronoi::plan(world, sensor, &voronoi::VoronoiParams::default())
         }

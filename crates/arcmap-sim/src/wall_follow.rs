@@ -137,6 +137,46 @@ impl Default for WallFollowParams {
     }
 }
 
+/// Total wall length (metres) up to which a world is followed with the
+/// thesis's parameters: the rooms have about 12 m of walls, the examples
+/// less than this; an office tile has 724 m.
+pub const ROOM_WALLS: f64 = 50.0;
+
+impl WallFollowParams {
+    /// The parameters [`crate::plan`] follows `world` with: the thesis's
+    /// ([`Default`]) when its walls total at most [`ROOM_WALLS`] metres, else
+    /// the floor's (see [`WallFollowParams::for_floor`]).
+    pub fn for_world(world: &World) -> WallFollowParams {
+        let walls: f64 = world.segments.iter().map(|s| s.length()).sum();
+        if walls <= ROOM_WALLS {
+            WallFollowParams::default()
+        } else {
+            WallFollowParams::for_floor(walls)
+        }
+    }
+
+    /// Parameters for a world of `walls` metres of walls, larger than a
+    /// thesis room (the thesis is silent on them): 50 cm steps (the
+    /// thesis's 14 cm would make a 200 m floor's 23 km of wall faces 170,000
+    /// steps), two poses per step (a pose every 25 cm, against the rooms'
+    /// 1.4 cm), and a step cap of one pass along both faces of every wall
+    /// plus the thesis's 100, so that the follower can go round the whole
+    /// floor and still stops if it never comes back to the start. Stand-off,
+    /// lost-wall rule and the stop-near-start rule stay the thesis's.
+    pub fn for_floor(walls: f64) -> WallFollowParams {
+        let step = 0.5;
+        let passes = (2.0 * walls.max(0.0) / step)
+            .ceil()
+            .min(u32::MAX as f64 / 2.0) as u32;
+        WallFollowParams {
+            step,
+            interpolation: 2,
+            max_steps: passes.saturating_add(100),
+            ..WallFollowParams::default()
+        }
+    }
+}
+
 /// Which rule of Appendix B produced a step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StepKind {

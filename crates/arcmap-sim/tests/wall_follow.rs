@@ -180,3 +180,34 @@ fn a_robot_boxed_in_stops_instead_of_turning_for_ever() {
     let st = steps(&w, &SensorParams::default(), &params).unwrap();
     assert_eq!(st.len(), 1, "{st:?}");
 }
+
+#[test]
+fn an_office_tile_is_followed_round_and_back_to_the_start() {
+    let w = arcmap_sim::floors::office_floor(1);
+    let params = WallFollowParams::for_world(&w);
+    assert_eq!(params.step, 0.5);
+    assert!(params.max_steps > 2000, "{params:?}");
+    let st = steps(&w, &SensorParams::default(), &params).unwrap();
+    let last = st.last().unwrap();
+    // Stopped by the stop-near-start rule, long before the cap, after
+    // going through many of the 32 rooms' doors.
+    assert!((last.position - params.start).norm() < params.stop_radius);
+    assert!(
+        st.len() > 1000 && st.len() < params.max_steps as usize - 10,
+        "{}",
+        st.len()
+    );
+    let lost = st.iter().filter(|s| s.kind == StepKind::LostWall).count();
+    assert!(lost > 3 * 64, "{lost} lost-wall moves");
+    // Never through a wall, never out of the tile.
+    for s in &st {
+        assert!(w.bounds.contains(&s.position), "{s:?}");
+        assert!(nearest_wall(&w, &s.position) > 0.1, "{s:?}");
+    }
+    println!("{} steps, {lost} lost-wall moves", st.len());
+    // The rooms keep the thesis's parameters.
+    assert_eq!(
+        WallFollowParams::for_world(&room(1)),
+        WallFollowParams::default()
+    );
+}
