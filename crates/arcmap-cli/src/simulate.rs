@@ -17,7 +17,8 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct SimulateArgs {
     /// World: room1, room2, room3, example1, example2, the generated office
-    /// floors office1x1, office2x2, office4x4 (50, 100, 200 m), or a world file
+    /// floors office1x1, office2x2, office4x4 (50, 100, 200 m),
+    /// room1-furniture (room 1 and 1,000 short segments), or a world file
     /// (JSON, the `World` of arcmap-core as serde writes it; any path that
     /// names an existing file or ends in `.json`).
     #[arg(long)]

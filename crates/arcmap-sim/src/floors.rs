@@ -12,6 +12,9 @@
 //! of it are not scored by the thesis's rule ([`Scoring::None`]); the
 //! tolerance measures apply.
 //!
+//! [`furnished`] adds short segments (furniture) to a world, as in the
+//! built-in `room1-furniture`: room 1 with 1,000 of them.
+//!
 //! ```
 //! let floor = arcmap_sim::floors::office_floor(2);
 //! assert_eq!(floor.segments.len(), 4 * 108);
@@ -20,6 +23,8 @@
 
 use arcmap_core::world::Scoring;
 use arcmap_core::{Aabb, Segment, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 /// Edge of one office tile, metres.
 pub const TILE: f64 = 50.0;
@@ -92,4 +97,47 @@ pub fn office_floor(n: u32) -> World {
         solids: Vec::new(),
         scoring: Scoring::None,
     }
+}
+
+/// `world` with `count` pieces of furniture added after its own segments:
+/// segments 5 to 15 cm long, of any orientation, starting at points drawn
+/// uniformly in `region`, all drawn from ChaCha8 seeded with `seed`. Named
+/// `<name>-furniture`; the scoring is the world's own.
+///
+/// ```
+/// use arcmap_core::Aabb;
+/// let room = arcmap_sim::rooms::room(1);
+/// let w = arcmap_sim::floors::furnished(&room, 1000, Aabb::new((1.0, 0.8), (2.6, 1.3)), 1);
+/// assert_eq!(w.segments.len(), room.segments.len() + 1000);
+/// ```
+pub fn furnished(world: &World, count: usize, region: Aabb, seed: u64) -> World {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = world.clone();
+    out.name = format!("{}-furniture", world.name);
+    let span = |lo: f64, hi: f64, r: f64| lo + (hi - lo) * r;
+    for _ in 0..count {
+        let (x, y) = (
+            span(region.min.x, region.max.x, rng.gen()),
+            span(region.min.y, region.max.y, rng.gen()),
+        );
+        let angle = std::f64::consts::PI * rng.gen::<f64>();
+        let len = span(0.05, 0.15, rng.gen());
+        out.segments.push(Segment::new(
+            (x, y),
+            (x + len * angle.cos(), y + len * angle.sin()),
+        ));
+    }
+    out
+}
+
+/// Room 1 with 1,000 pieces of furniture (see [`furnished`]) in its middle,
+/// clear of the wall follower's lane 60 cm off the walls: the built-in
+/// `room1-furniture`.
+pub fn room1_furniture() -> World {
+    furnished(
+        &crate::rooms::room(1),
+        1000,
+        Aabb::new((1.0, 0.8), (2.6, 1.3)),
+        12,
+    )
 }

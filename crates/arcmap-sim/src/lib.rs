@@ -35,7 +35,7 @@ use arcmap_core::{EchoSet, PairPose, PlannerKind, Scenario, SensorModel, SensorP
 pub enum SimError {
     /// The world name is not one of [`WORLD_NAMES`].
     #[error(
-        "unknown world '{0}' (known: room1, room2, room3, example1, example2, office1x1, office2x2, office4x4)"
+        "unknown world '{0}' (known: room1, room2, room3, example1, example2, office1x1, office2x2, office4x4, room1-furniture)"
     )]
     UnknownWorld(String),
     /// The planner name is not one of `wf`, `vd`, `rows`, `scanner`.
@@ -64,7 +64,9 @@ pub const WORLD_NAMES: [&str; 5] = ["room1", "room2", "room3", "example1", "exam
 
 /// The built-in generated office floors ([`floors::office_floor`] of 1, 2
 /// and 4 tiles a side: 50, 100 and 200 m), for simulation at building scale.
-pub const FLOOR_NAMES: [&str; 3] = ["office1x1", "office2x2", "office4x4"];
+/// Also `room1-furniture`: room 1 with 1,000 short segments
+/// ([`floors::room1_furniture`]).
+pub const FLOOR_NAMES: [&str; 4] = ["office1x1", "office2x2", "office4x4", "room1-furniture"];
 
 /// A built-in world by name: one of [`WORLD_NAMES`] or [`FLOOR_NAMES`].
 pub fn world_by_name(name: &str) -> Result<World, SimError> {
@@ -77,6 +79,7 @@ pub fn world_by_name(name: &str) -> Result<World, SimError> {
         "office1x1" => Ok(floors::office_floor(1)),
         "office2x2" => Ok(floors::office_floor(2)),
         "office4x4" => Ok(floors::office_floor(4)),
+        "room1-furniture" => Ok(floors::room1_furniture()),
         other => Err(SimError::UnknownWorld(other.to_string())),
     }
 }

@@ -28,6 +28,27 @@
 //! the walls and its ridge is exactly the set of points with two distinct
 //! nearest walls.
 //!
+//! # Large worlds
+//!
+//! The thesis traces 3.6 m rooms on 1 cm pixels; it says nothing of larger
+//! worlds. arcmap keeps the 1 cm raster while it has at most
+//! [`MAX_RASTER_CELLS`] (4 million) cells and coarsens it beyond
+//! ([`raster_resolution`]: 2.5 cm on a 50 m floor, 10 cm on a 200 m one),
+//! so memory stays near 200 MB whatever the world. λ is then five cells
+//! (on a straight wall neighbouring cells' nearest points are a cell
+//! apart, so λ must exceed a cell), which is 5 cm on the rooms as before.
+//! The nearest wall point of each cell and the axial ranges come from
+//! [`SegmentIndex`] queries instead of a pass over every wall; they are
+//! the same points and ranges (the nearest is searched in a box that
+//! doubles until it holds the nearest wall found, and ties go to the first
+//! wall in order as before), so the rooms keep exactly their poses
+//! (pinned in `tests/planner_poses.rs`). The measurement target grows
+//! with the diagram: at least [`VoronoiParams::target_measurements`],
+//! and [`VoronoiParams::measurements_per_metre`] (2) per metre of diagram
+//! (its cells times the cell size), so a bigger world gets proportionally
+//! more poses (23,622 on the 200 m office floor) while the rooms, about
+//! 10 m of diagram, keep their 400.
+//!
 //! # The free space
 //!
 //! Cells whose centres lie in no solid wall block and on no reflecting

@@ -51,6 +51,19 @@
 //!   stay continuous.
 //! - **Time**: pose `i` is measured at `i * 4 * firing_interval` (four
 //!   firings per pose).
+//! - **Larger worlds** (the thesis follows only its rooms): a world whose
+//!   bounds cover more than [`ROOM_AREA`] (100 m²) is followed with
+//!   [`WallFollowParams::for_floor`]: 50 cm steps, two poses a step, and a
+//!   step cap of one pass along both faces of every wall plus 100, so the
+//!   follower can go all the way round and still stops when it never
+//!   comes back within 20 cm of the start. The rooms and the examples keep
+//!   the thesis's parameters ([`WallFollowParams::for_world`]). On an
+//!   office tile the follower goes through the doors of all 32 rooms and
+//!   the corridor and back to the start in 2,433 steps. It follows one
+//!   connected set of walls: the generated floors' tiles are closed
+//!   boxes, so on a floor of several tiles it finishes the first tile.
+//! - Ranges go through the world's [`Scene`] (a segment index), with the
+//!   same results as over every segment.
 //!
 //! ```
 //! use arcmap_core::SensorParams;
@@ -137,21 +150,22 @@ impl Default for WallFollowParams {
     }
 }
 
-/// Total wall length (metres) up to which a world is followed with the
-/// thesis's parameters: the rooms have about 12 m of walls, the examples
-/// less than this; an office tile has 724 m.
-pub const ROOM_WALLS: f64 = 50.0;
+/// Area of the world's bounds (square metres) up to which a world is
+/// followed with the thesis's parameters: the rooms' bounds are 7.6 m², the
+/// examples' 48 m², an office tile's 2,500 m². The area, not the length of
+/// the walls, so that a furnished room is still a room.
+pub const ROOM_AREA: f64 = 100.0;
 
 impl WallFollowParams {
     /// The parameters [`crate::plan`] follows `world` with: the thesis's
-    /// ([`Default`]) when its walls total at most [`ROOM_WALLS`] metres, else
-    /// the floor's (see [`WallFollowParams::for_floor`]).
+    /// ([`Default`]) when its bounds cover at most [`ROOM_AREA`], else the
+    /// floor's for its walls' total length (see
+    /// [`WallFollowParams::for_floor`]).
     pub fn for_world(world: &World) -> WallFollowParams {
-        let walls: f64 = world.segments.iter().map(|s| s.length()).sum();
-        if walls <= ROOM_WALLS {
+        if world.bounds.width() * world.bounds.height() <= ROOM_AREA {
             WallFollowParams::default()
         } else {
-            WallFollowParams::for_floor(walls)
+            WallFollowParams::for_floor(world.segments.iter().map(|s| s.length()).sum())
         }
     }
 

@@ -211,3 +211,17 @@ fn an_office_tile_is_followed_round_and_back_to_the_start() {
         WallFollowParams::default()
     );
 }
+
+#[test]
+fn a_furnished_room_is_still_followed_as_a_thesis_room() {
+    let w = arcmap_sim::floors::room1_furniture();
+    assert_eq!(WallFollowParams::for_world(&w), WallFollowParams::default());
+    let st = steps(
+        &w,
+        &SensorParams::default(),
+        &WallFollowParams::for_world(&w),
+    )
+    .unwrap();
+    // The furniture stays out of the follower's lane: it goes round.
+    assert!(st.len() > 30, "{} steps", st.len());
+}
