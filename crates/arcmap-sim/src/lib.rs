@@ -2,8 +2,9 @@
 //!
 //! Deterministic, seeded echo sets for the thesis's worlds and planners:
 //!
-//! - worlds: rooms 1-3 of `draw_room4` ([`rooms`]) and the chapter 3 examples
-//!   ([`examples`]);
+//! - worlds: rooms 1-3 of `draw_room4` ([`rooms`]), the chapter 3 examples
+//!   ([`examples`]), and generated office floors and furnished rooms for
+//!   building scale ([`floors`]; docs/large-worlds.md);
 //! - the sensor: a Polaroid 6500 pair with the Appendix A echo model and
 //!   simple thresholding, under one of two geometric models chosen by
 //!   [`SensorParams::model`]: exact specular geometry ([`sonar`], the
