@@ -366,7 +366,10 @@ fn zero_threads_is_refused() {
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.starts_with("arcmap: error: ") && err.contains("--threads"), "{err}");
+    assert!(
+        err.starts_with("arcmap: error: ") && err.contains("--threads"),
+        "{err}"
+    );
 }
 
 #[test]

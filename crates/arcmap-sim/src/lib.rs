@@ -2,8 +2,9 @@
 //!
 //! Deterministic, seeded echo sets for the thesis's worlds and planners:
 //!
-//! - worlds: rooms 1-3 of `draw_room4` ([`rooms`]) and the chapter 3 examples
-//!   ([`examples`]);
+//! - worlds: rooms 1-3 of `draw_room4` ([`rooms`]), the chapter 3 examples
+//!   ([`examples`]), and generated office floors and furnished rooms for
+//!   building scale ([`floors`]; docs/large-worlds.md);
 //! - the sensor: a Polaroid 6500 pair with the Appendix A echo model and
 //!   simple thresholding, under one of two geometric models chosen by
 //!   [`SensorParams::model`]: exact specular geometry ([`sonar`], the
@@ -34,7 +35,9 @@ use arcmap_core::{EchoSet, PairPose, PlannerKind, Scenario, SensorModel, SensorP
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     /// The world name is not one of [`WORLD_NAMES`].
-    #[error("unknown world '{0}' (known: room1, room2, room3, example1, example2)")]
+    #[error(
+        "unknown world '{0}' (known: room1, room2, room3, example1, example2, office1x1, office2x2, office4x4, room1-furniture)"
+    )]
     UnknownWorld(String),
     /// The planner name is not one of `wf`, `vd`, `rows`, `scanner`.
     #[error("unknown planner '{0}' (known: wf, vd, rows, scanner)")]
@@ -57,10 +60,16 @@ pub enum SimError {
     InvalidWorld(String),
 }
 
-/// The built-in worlds.
+/// The built-in worlds of the thesis.
 pub const WORLD_NAMES: [&str; 5] = ["room1", "room2", "room3", "example1", "example2"];
 
-/// A built-in world by name.
+/// The built-in generated office floors ([`floors::office_floor`] of 1, 2
+/// and 4 tiles a side: 50, 100 and 200 m), for simulation at building scale.
+/// Also `room1-furniture`: room 1 with 1,000 short segments
+/// ([`floors::room1_furniture`]).
+pub const FLOOR_NAMES: [&str; 4] = ["office1x1", "office2x2", "office4x4", "room1-furniture"];
+
+/// A built-in world by name: one of [`WORLD_NAMES`] or [`FLOOR_NAMES`].
 pub fn world_by_name(name: &str) -> Result<World, SimError> {
     match name {
         "room1" => Ok(rooms::room(1)),
@@ -68,6 +77,10 @@ pub fn world_by_name(name: &str) -> Result<World, SimError> {
         "room3" => Ok(rooms::room(3)),
         "example1" => Ok(examples::example1()),
         "example2" => Ok(examples::example2()),
+        "office1x1" => Ok(floors::office_floor(1)),
+        "office2x2" => Ok(floors::office_floor(2)),
+        "office4x4" => Ok(floors::office_floor(4)),
+        "room1-furniture" => Ok(floors::room1_furniture()),
         other => Err(SimError::UnknownWorld(other.to_string())),
     }
 }
@@ -111,9 +124,11 @@ pub fn plan(
     sensor: &SensorParams,
 ) -> Result<Vec<PairPose>, SimError> {
     match planner {
-        PlannerKind::WallFollowing => {
-            wall_follow::plan(world, sensor, &wall_follow::WallFollowParams::default())
-        }
+        PlannerKind::WallFollowing => wall_follow::plan(
+            world,
+            sensor,
+            &wall_follow::WallFollowParams::for_world(world),
+        ),
         PlannerKind::VoronoiTracing => {
             voronoi::plan(world, sensor, &voronoi::VoronoiParams::default())
         }

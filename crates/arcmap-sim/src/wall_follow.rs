@@ -29,7 +29,9 @@
 //!   20 cm distance"; the code's per-axis box would allow 28 cm) once more
 //!   than 10 steps are made, or at the 100-step limit (the code's
 //!   `while step_no < 100`; a lost-wall move may record its three steps past
-//!   it, as in the code).
+//!   it, as in the code). The code's loop never ends when the robot is
+//!   boxed in (rule (c) turns without recording a step): here four turns in
+//!   place in a row, a full circle with every way blocked, end it too.
 //! - **Ranges** come from [`planner_range`](crate::sonar::planner_range) (nearest hit in the beam, no
 //!   noise; see THESIS-NOTES). A look that meets nothing counts as infinitely
 //!   far (`sonarPut_d` would return 0, which `wall_foll2` treats as a miss in
@@ -49,6 +51,19 @@
 //!   stay continuous.
 //! - **Time**: pose `i` is measured at `i * 4 * firing_interval` (four
 //!   firings per pose).
+//! - **Larger worlds** (the thesis follows only its rooms): a world whose
+//!   bounds cover more than [`ROOM_AREA`] (100 m²) is followed with
+//!   [`WallFollowParams::for_floor`]: 50 cm steps, two poses a step, and a
+//!   step cap of one pass along both faces of every wall plus 100, so the
+//!   follower can go all the way round and still stops when it never
+//!   comes back within 20 cm of the start. The rooms and the examples keep
+//!   the thesis's parameters ([`WallFollowParams::for_world`]). On an
+//!   office tile the follower goes through the doors of all 32 rooms and
+//!   the corridor and back to the start in 2,433 steps. It follows one
+//!   connected set of walls: the generated floors' tiles are closed
+//!   boxes, so on a floor of several tiles it finishes the first tile.
+//! - Ranges go through the world's [`Scene`] (a segment index), with the
+//!   same results as over every segment.
 //!
 //! ```
 //! use arcmap_core::SensorParams;
@@ -131,6 +146,47 @@ impl Default for WallFollowParams {
             max_steps: 100,
             interpolation: 10,
             pose_interpolation: PoseInterpolation::Linear,
+        }
+    }
+}
+
+/// Area of the world's bounds (square metres) up to which a world is
+/// followed with the thesis's parameters: the rooms' bounds are 7.6 m², the
+/// examples' 48 m², an office tile's 2,500 m². The area, not the length of
+/// the walls, so that a furnished room is still a room.
+pub const ROOM_AREA: f64 = 100.0;
+
+impl WallFollowParams {
+    /// The parameters [`crate::plan`] follows `world` with: the thesis's
+    /// ([`Default`]) when its bounds cover at most [`ROOM_AREA`], else the
+    /// floor's for its walls' total length (see
+    /// [`WallFollowParams::for_floor`]).
+    pub fn for_world(world: &World) -> WallFollowParams {
+        if world.bounds.width() * world.bounds.height() <= ROOM_AREA {
+            WallFollowParams::default()
+        } else {
+            WallFollowParams::for_floor(world.segments.iter().map(|s| s.length()).sum())
+        }
+    }
+
+    /// Parameters for a world of `walls` metres of walls, larger than a
+    /// thesis room (the thesis is silent on them): 50 cm steps (the
+    /// thesis's 14 cm would make a 200 m floor's 23 km of wall faces 170,000
+    /// steps), two poses per step (a pose every 25 cm, against the rooms'
+    /// 1.4 cm), and a step cap of one pass along both faces of every wall
+    /// plus the thesis's 100, so that the follower can go round the whole
+    /// floor and still stops if it never comes back to the start. Stand-off,
+    /// lost-wall rule and the stop-near-start rule stay the thesis's.
+    pub fn for_floor(walls: f64) -> WallFollowParams {
+        let step = 0.5;
+        let passes = (2.0 * walls.max(0.0) / step)
+            .ceil()
+            .min(u32::MAX as f64 / 2.0) as u32;
+        WallFollowParams {
+            step,
+            interpolation: 2,
+            max_steps: passes.saturating_add(100),
+            ..WallFollowParams::default()
         }
     }
 }
@@ -229,11 +285,15 @@ pub fn steps(
         kind: StepKind::First,
     }];
 
-    // 3. Follow the wall. `out.len() + 1` is the code's `step_no`.
+    // 3. Follow the wall. `out.len() + 1` is the code's `step_no`. Turns in
+    // place record no step, so they are counted apart: after four in a row
+    // every direction is blocked and no rule can move the robot again.
+    let mut turns_in_place = 0;
     while out.len() + 1 < params.max_steps as usize {
         let ahead = range(&pos, heading);
         let left = range(&pos, heading + FRAC_PI_2);
         if left > params.lost_wall {
+            turns_in_place = 0;
             heading += FRAC_PI_2;
             for m in params.lost_wall_moves {
                 pos += dir(heading) * m;
@@ -244,6 +304,7 @@ pub fn steps(
                 });
             }
         } else if ahead > params.ahead_limit {
+            turns_in_place = 0;
             pos += dir(heading) * params.step;
             pos += dir(heading + FRAC_PI_2) * (left - params.stand_off);
             out.push(Step {
@@ -253,6 +314,10 @@ pub fn steps(
             });
         } else {
             heading -= FRAC_PI_2;
+            turns_in_place += 1;
+            if turns_in_place == 4 {
+                break;
+            }
         }
         if out.len() + 1 > params.min_steps as usize
             && (pos - params.start).norm() < params.stop_radius

@@ -153,3 +153,75 @@ fn a_world_without_walls_in_reach_is_an_error() {
         "{r:?}"
     );
 }
+
+#[test]
+fn a_robot_boxed_in_stops_instead_of_turning_for_ever() {
+    use arcmap_core::world::Scoring;
+    use arcmap_core::{Aabb, Segment};
+    // A 1.1 m box, the start at its centre: after the first step (to 60 cm
+    // from the nearest wall) every wall is within 60 cm ahead and 80 cm to
+    // the left, so rule (c) turns in place and would turn for ever.
+    let w = World {
+        name: "box".into(),
+        bounds: Aabb::new((0.0, 0.0), (1.1, 1.1)),
+        segments: vec![
+            Segment::new((0.0, 0.0), (1.1, 0.0)),
+            Segment::new((1.1, 0.0), (1.1, 1.1)),
+            Segment::new((1.1, 1.1), (0.0, 1.1)),
+            Segment::new((0.0, 1.1), (0.0, 0.0)),
+        ],
+        solids: Vec::new(),
+        scoring: Scoring::None,
+    };
+    let params = WallFollowParams {
+        start: Point2::new(0.55, 0.55),
+        ..WallFollowParams::default()
+    };
+    let st = steps(&w, &SensorParams::default(), &params).unwrap();
+    assert_eq!(st.len(), 1, "{st:?}");
+}
+
+#[test]
+fn an_office_tile_is_followed_round_and_back_to_the_start() {
+    let w = arcmap_sim::floors::office_floor(1);
+    let params = WallFollowParams::for_world(&w);
+    assert_eq!(params.step, 0.5);
+    assert!(params.max_steps > 2000, "{params:?}");
+    let st = steps(&w, &SensorParams::default(), &params).unwrap();
+    let last = st.last().unwrap();
+    // Stopped by the stop-near-start rule, long before the cap, after
+    // going through many of the 32 rooms' doors.
+    assert!((last.position - params.start).norm() < params.stop_radius);
+    assert!(
+        st.len() > 1000 && st.len() < params.max_steps as usize - 10,
+        "{}",
+        st.len()
+    );
+    let lost = st.iter().filter(|s| s.kind == StepKind::LostWall).count();
+    assert!(lost > 3 * 64, "{lost} lost-wall moves");
+    // Never through a wall, never out of the tile.
+    for s in &st {
+        assert!(w.bounds.contains(&s.position), "{s:?}");
+        assert!(nearest_wall(&w, &s.position) > 0.1, "{s:?}");
+    }
+    println!("{} steps, {lost} lost-wall moves", st.len());
+    // The rooms keep the thesis's parameters.
+    assert_eq!(
+        WallFollowParams::for_world(&room(1)),
+        WallFollowParams::default()
+    );
+}
+
+#[test]
+fn a_furnished_room_is_still_followed_as_a_thesis_room() {
+    let w = arcmap_sim::floors::room1_furniture();
+    assert_eq!(WallFollowParams::for_world(&w), WallFollowParams::default());
+    let st = steps(
+        &w,
+        &SensorParams::default(),
+        &WallFollowParams::for_world(&w),
+    )
+    .unwrap();
+    // The furniture stays out of the follower's lane: it goes round.
+    assert!(st.len() > 30, "{} steps", st.len());
+}
