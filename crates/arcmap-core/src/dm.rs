@@ -297,8 +297,14 @@ pub fn directional_maximum(sub: &SubMaps, params: &DmParams) -> Result<BinaryMap
             }
         }
     }
+    // Bridging and dilation are idempotent once nothing changes (a full or
+    // an empty picture), so a huge pass count costs no more than needed.
     for _ in 0..params.post_passes {
-        img = img.bridge().dilate();
+        let next = img.bridge().dilate();
+        if next == img {
+            break;
+        }
+        img = next;
     }
     Ok(img.to_map(spec))
 }
@@ -815,6 +821,23 @@ mod tests {
             },
         )
         .unwrap();
+
+        // Any number of passes ends once the picture stops changing (here
+        // full after a few): a count from a flag is no loop bound.
+        let passes = |n: u32| {
+            directional_maximum(
+                &sub,
+                &DmParams {
+                    mode: DmMode::Cartesian,
+                    post_passes: n,
+                    window: None,
+                },
+            )
+            .unwrap()
+        };
+        let saturated = passes(20);
+        assert!(saturated.values.iter().all(|&v| v == 1));
+        assert_eq!(passes(u32::MAX), saturated);
 
         // Sub-maps on different grids: an error, not an empty map.
         let other = VoteGrid::new(spec(5, 4)).unwrap();
