@@ -969,6 +969,33 @@ fn invalid_ranges_are_refused() {
 }
 
 #[test]
+fn absurd_bearings_are_refused_not_hung_on() {
+    // A bearing of 1e300 (or 3e19) once sent the rasterizer round whole
+    // turns that an f64 cannot add: now it is one error line.
+    let bytes = std::fs::read(room1_log()).unwrap();
+    for (name, value) in [("1e300", 1e300), ("3e19", 3e19), ("minus", -2e6)] {
+        let p = scratch().join(format!("bad-bearing-{name}.mcap"));
+        std::fs::write(
+            &p,
+            log_with_first_echo(&bytes, |v| v["bearing"] = serde_json::json!(value)),
+        )
+        .unwrap();
+        let out = scratch().join(format!("err-bearing-{name}"));
+        fails(
+            &[
+                "process",
+                "-i",
+                p.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            "bearing",
+        );
+    }
+}
+
+#[test]
 fn unknown_flag_values_are_refused() {
     let out = scratch().join("err-flags");
     let log = room1_log().to_str().unwrap();

@@ -100,6 +100,12 @@ pub struct Echo {
 /// `f64` for the cell arithmetic.
 pub const MAX_COORDINATE: f64 = 1.0e6;
 
+/// The largest bearing magnitude, radians (about 160,000 turns). Headings
+/// that accumulate turns (the wall follower's) stay far below it; a bearing
+/// beyond it is garbage, and at its size an `f64` has no fraction of a turn
+/// left, so no arc could be drawn from it.
+pub const MAX_BEARING: f64 = 1.0e6;
+
 /// The longest path an echo may carry, in metres (1 km). Air absorbs
 /// ultrasound within tens of metres; a longer path is a mistake, and its arc
 /// would be rasterized over millions of cells.
@@ -266,7 +272,7 @@ impl Echo {
 
     /// Checks the fields that come from outside (a file, a robot) for values
     /// no processor can use: non-finite numbers, absurd magnitudes (see
-    /// [`MAX_COORDINATE`], [`MAX_PATH_LENGTH`]), a non-positive path, a path
+    /// [`MAX_COORDINATE`], [`MAX_BEARING`], [`MAX_PATH_LENGTH`]), a non-positive path, a path
     /// not longer than the transducer separation, a half-beamwidth outside
     /// `(0, pi/2)`. Returns the first problem found.
     pub fn validate(&self) -> Result<(), EchoError> {
@@ -293,6 +299,13 @@ impl Echo {
                     limit: MAX_COORDINATE,
                 });
             }
+        }
+        if self.bearing.abs() > MAX_BEARING {
+            return Err(EchoError::TooLarge {
+                field: "bearing",
+                value: self.bearing,
+                limit: MAX_BEARING,
+            });
         }
         if self.path_length <= 0.0 {
             return Err(EchoError::NotPositive(self.path_length));

@@ -185,7 +185,13 @@ impl CellCurve {
         let inv_res = 1.0 / spec.resolution;
         let (su, cu) = arc.axis.sin_cos();
         let (big_a, big_b) = (arc.a * inv_res, arc.b * inv_res);
-        let s0 = arc.start - arc.axis;
+        let mut s0 = arc.start - arc.axis;
+        // Crossings are found by stepping whole turns from s0; far from zero
+        // a turn is below an f64's resolution and the steps would never end.
+        // Angles within a few turns are left bit for bit as they are.
+        if s0.abs() > 64.0 * std::f64::consts::PI {
+            s0 = s0.rem_euclid(TAU);
+        }
         CellCurve {
             sx: Sinusoid::new(
                 (arc.centre.x - spec.origin.x) * inv_res,
@@ -454,6 +460,36 @@ mod tests {
         let mut unclamped = Vec::new();
         rasterize_arc_with(&arc, &g, &crate::arc::ArcOptions::default(), &mut unclamped);
         assert_eq!(unclamped, plain);
+    }
+
+    #[test]
+    fn far_away_angles_end_and_match_their_reduced_turn() {
+        // An arc built by hand with angles no f64 can step a turn from: the
+        // rasterizer reduces them and ends.
+        let g = spec(200, 200);
+        let arc = |start: f64| Arc {
+            centre: Point2::new(1.0, 1.0),
+            a: 0.5,
+            b: 0.5,
+            axis: 0.0,
+            start,
+            end: start + 0.4,
+        };
+        let mut far = Vec::new();
+        rasterize_arc(&arc(1e300), &g, &mut far);
+        let mut big = Vec::new();
+        rasterize_arc(&arc(1e9), &g, &mut big);
+        assert!(!big.is_empty());
+        // A billion radians is still a 0.4 rad arc of radius 0.5 m: about
+        // as many cells as the same arc near zero.
+        let mut near = Vec::new();
+        rasterize_arc(&arc(-1.0), &g, &mut near);
+        assert!(
+            big.len().abs_diff(near.len()) <= 2,
+            "{} vs {}",
+            big.len(),
+            near.len()
+        );
     }
 
     #[test]
