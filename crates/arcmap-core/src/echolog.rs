@@ -519,6 +519,10 @@ impl ReadState {
         let scenario: Scenario = serde_json::from_str(json).map_err(|e| {
             EchoLogError::InvalidScenario(format!("'scenario' does not parse: {e}"))
         })?;
+        scenario
+            .world
+            .validate()
+            .map_err(|why| EchoLogError::InvalidScenario(format!("world: {why}")))?;
         if let Some(count) = metadata.get("echo_count") {
             if count.parse::<usize>().ok() != Some(self.echoes.len()) {
                 return Err(EchoLogError::Corrupt(format!(
@@ -1003,6 +1007,43 @@ mod tests {
             matches!(e, EchoLogError::InvalidEcho { index: 1, .. }),
             "{e}"
         );
+    }
+
+    #[test]
+    fn a_world_no_loop_can_bound_is_refused_on_reading() {
+        type Edit = fn(&mut World);
+        let cases: [(&str, Edit); 4] = [
+            ("radial", |w| {
+                w.scoring = Scoring::Radial {
+                    centre: Point2::new(1.0, 1.0),
+                    inner_radius: 0.05,
+                    outer_radius: 1.0,
+                    lines: 4_000_000_000,
+                }
+            }),
+            ("bounds", |w| w.bounds = Aabb::new((2.0, 2.0), (0.0, 0.0))),
+            ("segment", |w| {
+                w.segments[0] = Segment::new((0.0, 0.0), (1e9, 0.0))
+            }),
+            ("radius", |w| {
+                w.scoring = Scoring::Radial {
+                    centre: Point2::new(1.0, 1.0),
+                    inner_radius: 0.0,
+                    outer_radius: 1e300,
+                    lines: 360,
+                }
+            }),
+        ];
+        for (name, edit) in cases {
+            let mut set = sample_set();
+            edit(&mut set.scenario.world);
+            let md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
+            let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
+            assert!(
+                matches!(e, EchoLogError::InvalidScenario(ref m) if m.contains("world")),
+                "{name}: {e}"
+            );
+        }
     }
 
     #[test]

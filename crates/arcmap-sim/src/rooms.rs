@@ -363,28 +363,9 @@ pub fn load_world(path: impl AsRef<std::path::Path>) -> Result<World, WorldFileE
 
 /// Checks a world for values the simulator cannot use.
 pub fn check_world(world: &World) -> Result<(), String> {
-    let finite = |p: &arcmap_core::Point2| p.x.is_finite() && p.y.is_finite();
-    if !(finite(&world.bounds.min) && finite(&world.bounds.max))
-        || world.bounds.width() <= 0.0
-        || world.bounds.height() <= 0.0
-    {
-        return Err("bounds must be finite with positive width and height".into());
-    }
+    world.validate()?;
     if world.segments.is_empty() {
         return Err("a world needs at least one reflecting segment".into());
-    }
-    for (i, s) in world.segments.iter().enumerate() {
-        if !(finite(&s.a) && finite(&s.b)) {
-            return Err(format!("segment {i} has a non-finite end"));
-        }
-        if s.length() == 0.0 {
-            return Err(format!("segment {i} has zero length"));
-        }
-    }
-    for (i, b) in world.solids.iter().enumerate() {
-        if !(finite(&b.min) && finite(&b.max)) || b.width() < 0.0 || b.height() < 0.0 {
-            return Err(format!("solid {i} is not a finite box"));
-        }
     }
     Ok(())
 }
