@@ -151,7 +151,21 @@ pub enum EchoError {
     /// A half-beamwidth outside `(0, pi/2)`.
     #[error("half_beamwidth must lie in (0, pi/2) radians, got {0}")]
     BadBeamwidth(f64),
+    /// A monostatic firing (aa, bb) whose transmitter and receiver differ.
+    #[error("a {0} echo must have the same transmitter and receiver")]
+    MonostaticPair(&'static str),
+    /// A negative time stamp.
+    #[error("time must not be negative, got {0} s")]
+    NegativeTime(f64),
+    /// A pair position farther than [`MAX_PAIR_OFFSET`] from its transmitter.
+    #[error("pair_position is {0} m from the transmitter: more than the {MAX_PAIR_OFFSET} m a pair spans")]
+    PairFarFromTransducers(f64),
 }
+
+/// How far an echo's `pair_position` may lie from its transmitter, metres:
+/// a pair's centre sits between its transducers (4.5 cm for the Polaroid
+/// pair); kilometres away it is a mistake.
+pub const MAX_PAIR_OFFSET: f64 = 10.0;
 
 /// Positions of transducers a and b of a pair centred at `centre` with line
 /// of sight `bearing` (radians) and centre-to-centre `separation` (metres):
@@ -272,7 +286,10 @@ impl Echo {
 
     /// Checks the fields that come from outside (a file, a robot) for values
     /// no processor can use: non-finite numbers, absurd magnitudes (see
-    /// [`MAX_COORDINATE`], [`MAX_BEARING`], [`MAX_PATH_LENGTH`]), a non-positive path, a path
+    /// [`MAX_COORDINATE`], [`MAX_BEARING`], [`MAX_PATH_LENGTH`]), a negative
+    /// time, a monostatic firing whose transmitter and receiver differ, a
+    /// pair position beyond [`MAX_PAIR_OFFSET`] of its transmitter, a
+    /// non-positive path, a path
     /// not longer than the transducer separation, a half-beamwidth outside
     /// `(0, pi/2)`. Returns the first problem found.
     pub fn validate(&self) -> Result<(), EchoError> {
@@ -299,6 +316,16 @@ impl Echo {
                     limit: MAX_COORDINATE,
                 });
             }
+        }
+        if self.time < 0.0 {
+            return Err(EchoError::NegativeTime(self.time));
+        }
+        if self.firing.is_monostatic() && self.transmitter != self.receiver {
+            return Err(EchoError::MonostaticPair(self.firing.as_str()));
+        }
+        let offset = (self.pair_position - self.transmitter).norm();
+        if offset > MAX_PAIR_OFFSET {
+            return Err(EchoError::PairFarFromTransducers(offset));
         }
         if self.bearing.abs() > MAX_BEARING {
             return Err(EchoError::TooLarge {
@@ -381,6 +408,36 @@ mod tests {
         let logged = mono.at_time(3.5).in_pair(7, Point2::new(0.0, 0.0));
         assert_eq!((logged.time, logged.pair_id), (3.5, 7));
         assert_eq!(logged.path_length, mono.path_length);
+    }
+
+    #[test]
+    fn inconsistent_echoes_are_refused() {
+        let good = Echo::monostatic(Point2::new(1.0, 2.0), 0.3, BEAM, 1.0).unwrap();
+        assert!(good.validate().is_ok());
+        let mut split = good;
+        split.receiver.x += 0.09;
+        assert!(matches!(
+            split.validate(),
+            Err(EchoError::MonostaticPair("aa"))
+        ));
+        let mut early = good;
+        early.time = -1.0;
+        assert!(matches!(early.validate(), Err(EchoError::NegativeTime(_))));
+        let mut far = good;
+        far.pair_position = Point2::new(3000.0, 2.0);
+        assert!(matches!(
+            far.validate(),
+            Err(EchoError::PairFarFromTransducers(_))
+        ));
+        let mut spun = good;
+        spun.bearing = 1e300;
+        assert!(matches!(
+            spun.validate(),
+            Err(EchoError::TooLarge {
+                field: "bearing",
+                ..
+            })
+        ));
     }
 
     #[test]

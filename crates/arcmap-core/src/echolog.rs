@@ -523,6 +523,24 @@ impl ReadState {
             .world
             .validate()
             .map_err(|why| EchoLogError::InvalidScenario(format!("world: {why}")))?;
+        // The readable keys repeat the scenario; a log where they disagree
+        // has been edited or damaged, and a reader could show either.
+        let agree = [
+            ("world", scenario.world.name.clone()),
+            ("planner", scenario.planner.short_name().to_string()),
+            ("seed", scenario.seed.to_string()),
+            ("pose_count", scenario.poses.len().to_string()),
+            ("sensor_model", scenario.sensor.model.name().to_string()),
+        ];
+        for (key, value) in agree {
+            if let Some(found) = metadata.get(key) {
+                if *found != value {
+                    return Err(EchoLogError::InvalidScenario(format!(
+                        "the metadata's {key} '{found}' disagrees with the scenario's '{value}'"
+                    )));
+                }
+            }
+        }
         if let Some(count) = metadata.get("echo_count") {
             if count.parse::<usize>().ok() != Some(self.echoes.len()) {
                 return Err(EchoLogError::Corrupt(format!(
@@ -1042,6 +1060,20 @@ mod tests {
             assert!(
                 matches!(e, EchoLogError::InvalidScenario(ref m) if m.contains("world")),
                 "{name}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn metadata_that_disagrees_with_the_scenario_is_refused() {
+        let set = sample_set();
+        for (key, value) in [("world", "elsewhere"), ("seed", "7"), ("pose_count", "99")] {
+            let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
+            md.insert(key.into(), value.into());
+            let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
+            assert!(
+                matches!(e, EchoLogError::InvalidScenario(ref m) if m.contains(key)),
+                "{key}: {e}"
             );
         }
     }

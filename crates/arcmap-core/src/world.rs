@@ -76,6 +76,10 @@ pub enum Scoring {
 /// The most lines a radial scoring may have (one per 0.0036 degree).
 pub const MAX_RADIAL_LINES: u32 = 100_000;
 
+/// The most scoring strips a world may have (the rooms have four); each is
+/// scanned over its cells for every map scored.
+pub const MAX_STRIPS: usize = 1_000;
+
 /// The most segments, and the most solids, a world may have. Every firing
 /// and every scored map looks at them; a floor of a large building has a
 /// few thousand.
@@ -124,6 +128,12 @@ impl World {
         }
         match &self.scoring {
             Scoring::Strips { strips } => {
+                if strips.len() > MAX_STRIPS {
+                    return Err(format!(
+                        "{} scoring strips: at most {MAX_STRIPS}",
+                        strips.len()
+                    ));
+                }
                 for (i, strip) in strips.iter().enumerate() {
                     if !sane_box(&strip.region) {
                         return Err(format!(
