@@ -33,6 +33,7 @@ pub mod mapper;
 pub mod metrics;
 pub mod morphology;
 pub mod mp;
+pub mod pm;
 pub mod process;
 pub mod raster;
 pub mod scenario;

@@ -10,6 +10,7 @@
 //! it was 2.4 MB written on the room grid and about 4.5 times the cost of a
 //! read-only pass.
 
+use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec};
 
 /// A cell value of a [`Map`]: a binary flag (`u8`, 0 or 1) or an occupancy
@@ -140,6 +141,20 @@ pub enum ProcessedMap {
     Binary(BinaryMap),
     /// BU: occupancy probabilities in `[0, 1]`.
     Graded(Map<f32>),
+}
+
+impl BinaryMap {
+    /// The map of the cells holding `points` (value 1), points off the grid
+    /// left out: the map of the point methods (PM, TBF).
+    pub fn of_points(spec: GridSpec, points: impl IntoIterator<Item = Point2>) -> BinaryMap {
+        let mut map = BinaryMap::empty(spec);
+        for p in points {
+            if let Some((c, r)) = spec.cell_of(&p) {
+                map.values[spec.index(c, r)] = 1;
+            }
+        }
+        map
+    }
 }
 
 impl ProcessedMap {
