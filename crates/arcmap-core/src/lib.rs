@@ -38,6 +38,7 @@ pub mod process;
 pub mod raster;
 pub mod scenario;
 pub mod sensor;
+pub mod tbf;
 pub mod votes;
 pub mod vt;
 pub mod world;

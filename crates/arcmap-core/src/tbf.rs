@@ -1,0 +1,576 @@
+//! TBF: triangulation-based fusion of sonar readings (O. Wijk and H. I.
+//! Christensen, "Triangulation-based fusion of sonar data with application
+//! in robot pose tracking", IEEE Transactions on Robotics and Automation
+//! 16(6):740-752, December 2000; one of the seven methods of B. Barshan,
+//! IJRR 26(8), 2007).
+//!
+//! The paper groups "sonar measurements that are likely to have hit a mutual
+//! object", as a voting scheme, into point landmarks (vertical edges: door
+//! posts, table legs) with centimetre precision. Its abstract is all that
+//! could be retrieved here; its numerical rules and parameters could not,
+//! so the rules below follow its description and each parameter is a field
+//! of [`TbfParams`] with a default chosen and justified here.
+//!
+//! # The rules
+//! 1. **Readings.** Each echo becomes a range reading: a sensor position, a
+//!    line of sight, a half-beamwidth and a range ([`Reading::from_echo`]).
+//!    A monostatic echo: the transducer and half its path. A crosstalk echo:
+//!    the pair's centre and the ellipse's semi-minor axis (its point on the
+//!    line of sight, as [`crate::pm`] uses); the ellipse is then replaced by
+//!    the circle of that radius about the centre, which for the thesis's pair
+//!    (foci 9 cm apart) departs from it by `c^2 sin^2(phi) / (2 b)`, under
+//!    0.1 mm inside the beam at 0.5 m. The paper's sonars are transceivers;
+//!    this is our extension to crosstalk.
+//! 2. **Hypotheses.** Every two readings from nearby sensor positions (more
+//!    than 0 and at most [`TbfParams::max_baseline`] apart, readings of one
+//!    pose from its two transducers included) are triangulated: their range
+//!    circles are intersected (circle-circle intersection). An intersection
+//!    is a point hypothesis when it lies inside both beams (within each
+//!    reading's half-beamwidth of its line of sight) and the two circles
+//!    cross there at [`TbfParams::min_crossing_angle`] or more (the angle
+//!    between the two radii): near-tangent circles move their crossing by
+//!    `range error / sin(angle / 2)` along the wall, so a millimetre of range
+//!    noise becomes centimetres below a few degrees.
+//! 3. **Votes.** A hypothesis is kept when at least
+//!    [`TbfParams::min_confirmations`] *other* readings confirm it: it lies
+//!    inside their beam and within [`TbfParams::range_tolerance`] of their
+//!    range circle. A reading with no such partners leaves nothing.
+//! 4. **The map** is the cells of the kept hypotheses, value 1, not dilated.
+//!    A plane also gives TBF points: two readings of a wall at distance `d`
+//!    from sensors `D` apart cross `D^2 / (8 d)` in front of it, under a
+//!    centimetre for the baselines whose crossing is inside both beams.
+//!
+//! # Defaults
+//! - `max_baseline` 0.5 m: the paper fuses the readings of a short stretch
+//!   of the robot's recent motion; at the thesis's ranges (0.2-1 m) two
+//!   sensors whose 12.5 degree beams both see one point are at most about
+//!   0.45 m apart, so a longer baseline only adds pairs that fail rule 2.
+//! - `min_crossing_angle` 10 degrees: ATM's transversality threshold
+//!   ([`crate::atm::DEFAULT_MIN_CROSSING_ANGLE_DEG`]), for the same reason.
+//! - `range_tolerance` 1 cm: one thesis cell, a few times the simulated
+//!   range noise.
+//! - `min_confirmations` 2: a kept point is then on at least four readings'
+//!   arcs, as a cell kept by VT's indoor threshold of four votes.
+//!
+//! # Cost
+//! Readings are indexed in a uniform bucket grid of their arcs' bounding
+//! boxes (padded by the range tolerance; bucket edge half the mean box
+//! extent, at most 16 buckets a reading, as ATM's index); partners are
+//! looked up among the readings listed in the buckets a reading's box
+//! covers, confirmations among those of the bucket of the hypothesis, and
+//! counting stops at the threshold. The work is linear in the readings for
+//! a bounded density of readings per area. Pairs are formed in parallel
+//! over the first reading and collected in reading order, so the points do
+//! not depend on the thread count.
+//!
+//! ```
+//! use arcmap_core::tbf::{self, Reading, TbfParams};
+//! use arcmap_core::Point2;
+//! // A post at (0, 1) seen from five sensors along y = 0, each aimed at it.
+//! let post = Point2::new(0.0, 1.0);
+//! let readings: Vec<Reading> = (0..5)
+//!     .map(|k| {
+//!         let at = Point2::new(-0.2 + 0.1 * k as f64, 0.0);
+//!         let d = post - at;
+//!         Reading { sensor: at, bearing: d.y.atan2(d.x), half_beamwidth: 0.218, range: d.norm() }
+//!     })
+//!     .collect();
+//! let points = tbf::points(&readings, &TbfParams::default());
+//! assert!(!points.is_empty());
+//! assert!(points.iter().all(|p| (p - post).norm() < 1e-9));
+//! ```
+
+use crate::echo::{Echo, EchoError};
+use crate::geometry::{Point2, Vector2};
+use crate::grid::GridSpec;
+use crate::map::BinaryMap;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One range reading, as TBF sees an echo.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Reading {
+    /// Where the range is measured from, metres: the transducer
+    /// (monostatic) or the pair's centre (crosstalk).
+    pub sensor: Point2,
+    /// Line of sight, radians counter-clockwise from +x.
+    pub bearing: f64,
+    /// Half-beamwidth, radians.
+    pub half_beamwidth: f64,
+    /// Range, metres.
+    pub range: f64,
+}
+
+impl Reading {
+    /// The reading of one echo (rule 1 of the module docs), or why it has
+    /// none (an echo that fails [`Echo::validate`], or a crosstalk path not
+    /// longer than the transducers' distance).
+    pub fn from_echo(echo: &Echo) -> Result<Reading, EchoError> {
+        echo.validate()?;
+        let a = echo.path_length / 2.0;
+        let focal = echo.receiver - echo.transmitter;
+        let c = focal.norm() / 2.0;
+        if c > 0.0 && a <= c {
+            return Err(EchoError::ShorterThanSeparation {
+                path: echo.path_length,
+                separation: 2.0 * c,
+            });
+        }
+        Ok(Reading {
+            sensor: echo.transmitter + focal / 2.0,
+            bearing: echo.bearing,
+            half_beamwidth: echo.half_beamwidth,
+            range: (a * a - c * c).sqrt(),
+        })
+    }
+
+    /// Whether every field is finite and the range and half-beamwidth are
+    /// positive (a reading built by hand may be anything).
+    pub fn is_well_formed(&self) -> bool {
+        [
+            self.sensor.x,
+            self.sensor.y,
+            self.bearing,
+            self.half_beamwidth,
+            self.range,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+            && self.range > 0.0
+            && self.half_beamwidth > 0.0
+    }
+
+    /// Whether `p` is inside the beam: within the half-beamwidth of the line
+    /// of sight, seen from the sensor.
+    fn sees(&self, dir: &Vector2, cos_half: f64, p: &Point2) -> bool {
+        let v = p - self.sensor;
+        let n = v.norm();
+        n > 0.0 && v.dot(dir) >= cos_half * n * (1.0 - 1e-12)
+    }
+}
+
+/// TBF's parameters (see the module docs for the defaults' reasons).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TbfParams {
+    /// Longest distance between the two sensor positions of a triangulated
+    /// pair, metres (default 0.5).
+    pub max_baseline: f64,
+    /// Smallest angle between the two range circles at a hypothesis,
+    /// radians (default 10 degrees).
+    pub min_crossing_angle: f64,
+    /// Largest difference between a confirming reading's range and its
+    /// distance to the hypothesis, metres (default 0.01).
+    pub range_tolerance: f64,
+    /// Other readings needed to keep a hypothesis (default 2).
+    pub min_confirmations: usize,
+}
+
+/// The default [`TbfParams::max_baseline`], metres.
+pub const DEFAULT_MAX_BASELINE: f64 = 0.5;
+/// The default [`TbfParams::min_crossing_angle`], degrees.
+pub const DEFAULT_MIN_CROSSING_ANGLE_DEG: f64 = 10.0;
+/// The default [`TbfParams::range_tolerance`], metres.
+pub const DEFAULT_RANGE_TOLERANCE: f64 = 0.01;
+/// The default [`TbfParams::min_confirmations`].
+pub const DEFAULT_MIN_CONFIRMATIONS: usize = 2;
+
+impl Default for TbfParams {
+    fn default() -> Self {
+        TbfParams {
+            max_baseline: DEFAULT_MAX_BASELINE,
+            min_crossing_angle: DEFAULT_MIN_CROSSING_ANGLE_DEG.to_radians(),
+            range_tolerance: DEFAULT_RANGE_TOLERANCE,
+            min_confirmations: DEFAULT_MIN_CONFIRMATIONS,
+        }
+    }
+}
+
+/// A reading ready for the index: its beam's direction and cosine, and the
+/// bounding box of its arc padded by the range tolerance.
+#[derive(Debug, Clone, Copy)]
+struct Indexed {
+    reading: Reading,
+    dir: Vector2,
+    cos_half: f64,
+    min: Point2,
+    max: Point2,
+}
+
+fn index_reading(r: &Reading, tolerance: f64) -> Option<Indexed> {
+    if !r.is_well_formed() {
+        return None;
+    }
+    let half = r.half_beamwidth.min(std::f64::consts::PI);
+    // Box from samples of the arc, padded by the largest sagitta between
+    // two samples and by the tolerance (confirmations reach that far).
+    const SAMPLES: usize = 16;
+    let dt = 2.0 * half / SAMPLES as f64;
+    let at = |t: f64| r.sensor + Vector2::new(t.cos(), t.sin()) * r.range;
+    let mut min = at(r.bearing - half);
+    let mut max = min;
+    for k in 1..=SAMPLES {
+        let p = at(r.bearing - half + dt * k as f64);
+        min = Point2::new(min.x.min(p.x), min.y.min(p.y));
+        max = Point2::new(max.x.max(p.x), max.y.max(p.y));
+    }
+    let pad = r.range * (1.0 - (dt / 2.0).cos()) + tolerance.abs() + 1e-9 * (1.0 + r.range);
+    Some(Indexed {
+        reading: *r,
+        dir: Vector2::new(r.bearing.cos(), r.bearing.sin()),
+        cos_half: half.cos(),
+        min: Point2::new(min.x - pad, min.y - pad),
+        max: Point2::new(max.x + pad, max.y + pad),
+    })
+}
+
+/// Uniform bucket grid over the readings' boxes (compressed rows).
+struct Buckets {
+    origin: Point2,
+    size: f64,
+    nx: usize,
+    ny: usize,
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Buckets {
+    fn build(readings: &[Option<Indexed>]) -> Option<Buckets> {
+        let boxes: Vec<&Indexed> = readings.iter().flatten().collect();
+        let first = boxes.first()?;
+        let (mut min, mut max, mut extent) = (first.min, first.max, 0.0);
+        for b in &boxes {
+            min = Point2::new(min.x.min(b.min.x), min.y.min(b.min.y));
+            max = Point2::new(max.x.max(b.max.x), max.y.max(b.max.y));
+            extent += (b.max.x - b.min.x).max(b.max.y - b.min.y);
+        }
+        let (w, h) = ((max.x - min.x).max(1e-9), (max.y - min.y).max(1e-9));
+        let mut size = (extent / boxes.len() as f64 / 2.0).max(1e-6);
+        // At most 16 buckets a reading: memory and set-up stay linear.
+        let cap = (16 * boxes.len()).max(16) as f64;
+        while (w / size).ceil() * (h / size).ceil() > cap {
+            size *= 1.25;
+        }
+        let nx = ((w / size).ceil() as usize).max(1);
+        let ny = ((h / size).ceil() as usize).max(1);
+        let mut b = Buckets {
+            origin: min,
+            size,
+            nx,
+            ny,
+            start: vec![0; nx * ny + 1],
+            items: Vec::new(),
+        };
+        for r in readings.iter().flatten() {
+            let (x0, x1, y0, y1) = b.range(&r.min, &r.max);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    b.start[y * nx + x + 1] += 1;
+                }
+            }
+        }
+        for k in 0..nx * ny {
+            b.start[k + 1] += b.start[k];
+        }
+        b.items = vec![0; b.start[nx * ny] as usize];
+        let mut fill = b.start.clone();
+        for (i, r) in readings.iter().enumerate() {
+            let Some(r) = r else { continue };
+            let (x0, x1, y0, y1) = b.range(&r.min, &r.max);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let k = y * nx + x;
+                    b.items[fill[k] as usize] = i as u32;
+                    fill[k] += 1;
+                }
+            }
+        }
+        Some(b)
+    }
+
+    fn cell(&self, v: f64, o: f64, n: usize) -> usize {
+        (((v - o) / self.size).floor().max(0.0) as usize).min(n - 1)
+    }
+
+    fn range(&self, min: &Point2, max: &Point2) -> (usize, usize, usize, usize) {
+        (
+            self.cell(min.x, self.origin.x, self.nx),
+            self.cell(max.x, self.origin.x, self.nx),
+            self.cell(min.y, self.origin.y, self.ny),
+            self.cell(max.y, self.origin.y, self.ny),
+        )
+    }
+
+    /// The readings listed in bucket `(x, y)`.
+    fn at(&self, x: usize, y: usize) -> &[u32] {
+        let k = y * self.nx + x;
+        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+}
+
+/// The (up to two) intersections of two circles.
+fn circle_circle(c1: Point2, r1: f64, c2: Point2, r2: f64) -> ([Point2; 2], usize) {
+    let d = c2 - c1;
+    let dist2 = d.norm_squared();
+    let dist = dist2.sqrt();
+    if dist2 == 0.0 || dist > r1 + r2 || dist < (r1 - r2).abs() {
+        return ([c1, c1], 0);
+    }
+    let along = (r1 * r1 - r2 * r2 + dist2) / (2.0 * dist);
+    let h = (r1 * r1 - along * along).max(0.0).sqrt();
+    let u = d / dist;
+    let base = c1 + u * along;
+    let perp = Vector2::new(-u.y, u.x);
+    if h == 0.0 {
+        ([base, base], 1)
+    } else {
+        ([base + perp * h, base - perp * h], 2)
+    }
+}
+
+/// The kept TBF points, in reading order (pairs `(i, j)`, `i < j`, by `i`
+/// then by the order the index lists `j`): every hypothesis of two nearby
+/// readings inside both beams, crossing at the threshold angle or more and
+/// confirmed by enough other readings (see the module docs). Readings that
+/// are not well formed take no part.
+pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
+    let tol = params.range_tolerance.abs();
+    let indexed: Vec<Option<Indexed>> =
+        readings.par_iter().map(|r| index_reading(r, tol)).collect();
+    let Some(buckets) = Buckets::build(&indexed) else {
+        return Vec::new();
+    };
+    let n = indexed.len();
+    let tan_min = params.min_crossing_angle.max(0.0).tan();
+    let max_baseline2 = params.max_baseline * params.max_baseline;
+    let confirmed = |p: &Point2, i: usize, j: usize| -> bool {
+        let need = params.min_confirmations;
+        if need == 0 {
+            return true;
+        }
+        let x = buckets.cell(p.x, buckets.origin.x, buckets.nx);
+        let y = buckets.cell(p.y, buckets.origin.y, buckets.ny);
+        let mut count = 0;
+        for &k in buckets.at(x, y) {
+            let k = k as usize;
+            if k == i || k == j {
+                continue;
+            }
+            let Some(c) = &indexed[k] else { continue };
+            if p.x < c.min.x || p.x > c.max.x || p.y < c.min.y || p.y > c.max.y {
+                continue;
+            }
+            let r = &c.reading;
+            if ((p - r.sensor).norm() - r.range).abs() <= tol && r.sees(&c.dir, c.cos_half, p) {
+                count += 1;
+                if count >= need {
+                    return true;
+                }
+            }
+        }
+        false
+    };
+    let found: Vec<Vec<Point2>> = (0..n)
+        .into_par_iter()
+        .map_init(
+            // A per-thread stamp per reading (the last i that listed it),
+            // to look at each partner once.
+            || vec![u32::MAX; n],
+            |stamp, i| {
+                let mut out = Vec::new();
+                let Some(a) = &indexed[i] else { return out };
+                let (x0, x1, y0, y1) = buckets.range(&a.min, &a.max);
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        for &j in buckets.at(x, y) {
+                            let ju = j as usize;
+                            if ju <= i || stamp[ju] == i as u32 {
+                                continue;
+                            }
+                            stamp[ju] = i as u32;
+                            let Some(b) = &indexed[ju] else { continue };
+                            if a.min.x > b.max.x
+                                || b.min.x > a.max.x
+                                || a.min.y > b.max.y
+                                || b.min.y > a.max.y
+                            {
+                                continue;
+                            }
+                            let (ra, rb) = (&a.reading, &b.reading);
+                            let baseline2 = (rb.sensor - ra.sensor).norm_squared();
+                            if baseline2 == 0.0 || baseline2 > max_baseline2 {
+                                continue;
+                            }
+                            let (pts, m) = circle_circle(ra.sensor, ra.range, rb.sensor, rb.range);
+                            for p in &pts[..m] {
+                                let (u, v) = (p - ra.sensor, p - rb.sensor);
+                                let cross = (u.x * v.y - u.y * v.x).abs();
+                                // The angle between the radii, folded into
+                                // [0, 90] degrees like ATM's.
+                                if cross < tan_min * u.dot(&v).abs() {
+                                    continue;
+                                }
+                                if a.reading.sees(&a.dir, a.cos_half, p)
+                                    && b.reading.sees(&b.dir, b.cos_half, p)
+                                    && confirmed(p, i, ju)
+                                {
+                                    out.push(*p);
+                                }
+                            }
+                        }
+                    }
+                }
+                out
+            },
+        )
+        .collect();
+    found.into_iter().flatten().collect()
+}
+
+/// The readings of the echoes that have one, in order (see
+/// [`Reading::from_echo`]).
+pub fn readings_of(echoes: &[Echo]) -> Vec<Reading> {
+    echoes
+        .iter()
+        .filter_map(|e| Reading::from_echo(e).ok())
+        .collect()
+}
+
+/// The TBF map: value 1 in the cell of each kept point.
+pub fn map(readings: &[Reading], spec: &GridSpec, params: &TbfParams) -> BinaryMap {
+    BinaryMap::of_points(*spec, points(readings, params))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::echo::Firing;
+
+    const BEAM: f64 = 0.218;
+
+    /// A reading from `at` of the point `target`, aimed `off` radians away
+    /// from it, with the range off by `noise` metres.
+    fn reading_of(at: Point2, target: Point2, off: f64, noise: f64) -> Reading {
+        let d = target - at;
+        Reading {
+            sensor: at,
+            bearing: d.y.atan2(d.x) + off,
+            half_beamwidth: BEAM,
+            range: d.norm() + noise,
+        }
+    }
+
+    fn exact(min_confirmations: usize) -> TbfParams {
+        TbfParams {
+            min_confirmations,
+            ..TbfParams::default()
+        }
+    }
+
+    #[test]
+    fn two_readings_of_one_point_from_two_poses_triangulate_to_it_within_a_cell() {
+        // An edge at (0.437, 0.912), seen from two poses 0.2 m apart, each
+        // beam aimed 5 degrees off it and each range 2 mm long.
+        let edge = Point2::new(0.437, 0.912);
+        let a = reading_of(Point2::new(0.3, 0.1), edge, 0.09, 0.002);
+        let b = reading_of(Point2::new(0.5, 0.1), edge, -0.09, 0.002);
+        let pts = points(&[a, b], &exact(0));
+        assert_eq!(pts.len(), 1, "{pts:?}");
+        assert!((pts[0] - edge).norm() < 0.01, "{:?}", pts[0]);
+        let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 100, 100).unwrap();
+        let m = map(&[a, b], &spec, &exact(0));
+        assert_eq!(m.count_occupied(), 1);
+        let (c, r) = spec.cell_of(&pts[0]).unwrap();
+        let (ce, re) = spec.cell_of(&edge).unwrap();
+        assert!(c.abs_diff(ce) <= 1 && r.abs_diff(re) <= 1);
+    }
+
+    #[test]
+    fn a_reading_with_no_confirming_partner_leaves_no_point() {
+        let edge = Point2::new(0.0, 1.0);
+        let a = reading_of(Point2::new(-0.1, 0.0), edge, 0.0, 0.0);
+        let b = reading_of(Point2::new(0.1, 0.0), edge, 0.0, 0.0);
+        // A lone reading: nothing to triangulate with, whatever the votes.
+        assert!(points(&[a], &exact(0)).is_empty());
+        // Two readings triangulate, but the default needs two more.
+        assert_eq!(points(&[a, b], &exact(0)).len(), 1);
+        assert!(points(&[a, b], &TbfParams::default()).is_empty());
+        // One confirming reading is one too few; a second one keeps it.
+        let c = reading_of(Point2::new(0.0, 0.0), edge, 0.0, 0.004);
+        assert!(points(&[a, b, c], &TbfParams::default()).is_empty());
+        let d = reading_of(Point2::new(0.15, 0.02), edge, 0.1, -0.003);
+        let kept = points(&[a, b, c, d], &TbfParams::default());
+        assert!(!kept.is_empty());
+        // Pairs with the noisy confirmers triangulate too, a few mm off.
+        assert!(kept.iter().all(|p| (p - edge).norm() < 0.02), "{kept:?}");
+        // A reading beyond the range tolerance does not confirm.
+        let far = reading_of(Point2::new(0.15, 0.02), edge, 0.1, 0.02);
+        assert!(points(&[a, b, c, far], &TbfParams::default()).is_empty());
+    }
+
+    #[test]
+    fn intersections_outside_a_beam_or_too_far_apart_are_not_hypotheses() {
+        let edge = Point2::new(0.0, 1.0);
+        let a = reading_of(Point2::new(-0.1, 0.0), edge, 0.0, 0.0);
+        // b's beam points 20 degrees away: the crossing is outside it.
+        let b = reading_of(Point2::new(0.1, 0.0), edge, 0.35, 0.0);
+        assert!(points(&[a, b], &exact(0)).is_empty());
+        // Sensors 0.6 m apart: beyond the default baseline.
+        let a = reading_of(Point2::new(-0.3, 0.0), edge, 0.0, 0.0);
+        let b = reading_of(Point2::new(0.3, 0.0), edge, 0.0, 0.0);
+        assert!(points(&[a, b], &exact(0)).is_empty());
+        let wide = TbfParams {
+            max_baseline: 1.0,
+            ..exact(0)
+        };
+        assert_eq!(points(&[a, b], &wide).len(), 1);
+        // Near-tangent circles (2 cm apart at 1 m: about 1 degree).
+        let a = reading_of(Point2::new(-0.01, 0.0), edge, 0.0, 0.0);
+        let b = reading_of(Point2::new(0.01, 0.0), edge, 0.0, 0.0);
+        assert!(points(&[a, b], &exact(0)).is_empty());
+    }
+
+    #[test]
+    fn crosstalk_readings_measure_from_the_pair_centre_to_the_ellipse() {
+        let centre = Point2::new(1.0, 2.0);
+        let e = Echo::from_pair(centre, 0.0, 0.09, BEAM, Firing::Ba, 1.0).unwrap();
+        let r = Reading::from_echo(&e).unwrap();
+        assert!((r.sensor - centre).norm() < 1e-12);
+        assert!((r.range - (0.25_f64 - 0.045 * 0.045).sqrt()).abs() < 1e-12);
+        let mono = Echo::monostatic(centre, 0.0, BEAM, 0.5).unwrap();
+        assert_eq!(Reading::from_echo(&mono).unwrap().range, 0.5);
+        let mut bad = e;
+        bad.path_length = 0.05;
+        assert!(Reading::from_echo(&bad).is_err());
+        assert_eq!(readings_of(&[e, bad, mono]).len(), 2);
+    }
+
+    #[test]
+    fn a_wall_seen_by_a_row_of_poses_gives_points_on_it_the_same_with_one_and_two_threads() {
+        // Poses every 2 cm along y = 0 looking up at a wall at y = 0.6.
+        let readings: Vec<Reading> = (0..60)
+            .map(|k| Reading {
+                sensor: Point2::new(0.02 * k as f64, 0.0),
+                bearing: std::f64::consts::FRAC_PI_2,
+                half_beamwidth: BEAM,
+                range: 0.6 + 0.001 * ((k * 7) % 3) as f64,
+            })
+            .collect();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| points(&readings, &TbfParams::default()))
+        };
+        let one = run(1);
+        assert!(one.len() > 20, "{}", one.len());
+        assert!(one.iter().all(|p| (p.y - 0.6).abs() < 0.015), "{one:?}");
+        assert_eq!(one, run(2));
+        let mut bad = readings.clone();
+        bad[3].range = f64::NAN;
+        bad[4].half_beamwidth = -1.0;
+        let _ = points(&bad, &TbfParams::default());
+        assert!(points(&[], &TbfParams::default()).is_empty());
+    }
+}
