@@ -30,8 +30,8 @@ pub const REPORT_SCHEMA_VERSION: u32 = 1;
 /// Arguments of `arcmap process`.
 #[derive(Debug, clap::Args)]
 pub struct ProcessArgs {
-    /// Methods to run: vt, mp, dm, atm, bu, or all (comma-separated list
-    /// allowed, e.g. `vt,dm`).
+    /// Methods to run: vt, mp, dm, atm, bu, pm, tbf, or all (the seven;
+    /// comma-separated list allowed, e.g. `vt,dm`).
     #[arg(short, long, default_value = "all")]
     pub method: String,
     /// The echo log (MCAP) to read; `-` for stdin. Default: stdin when it is
@@ -222,6 +222,14 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
             },
         }),
         Method::Bu => serde_json::to_value(params.bu).unwrap_or(serde_json::Value::Null),
+        // One cell per echo: nothing to set.
+        Method::Pm => json!({}),
+        Method::Tbf => json!({
+            "max_baseline_m": params.tbf.max_baseline,
+            "min_crossing_angle_deg": params.tbf.min_crossing_angle.to_degrees(),
+            "range_tolerance_m": params.tbf.range_tolerance,
+            "min_confirmations": params.tbf.min_confirmations,
+        }),
     }
 }
 
@@ -288,7 +296,7 @@ pub struct Report {
     pub arcs: Option<serde_json::Value>,
     /// Largest vote count in the arc map.
     pub max_votes: u16,
-    /// One entry per method run, in the order vt, mp, dm, atm, bu.
+    /// One entry per method run, in the order vt, mp, dm, atm, bu, pm, tbf.
     pub methods: Vec<MethodReport>,
     /// Every other file of the output set, by name, with its size and
     /// SHA-256, so that a reader can check that the folder is one whole set.

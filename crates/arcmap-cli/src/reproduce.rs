@@ -2,19 +2,23 @@
 //!
 //! Runs the eight scenarios of the thesis (examples 1 and 2 of chapter 3;
 //! rooms 1-3 with wall following and with Voronoi tracing, chapter 4) with
-//! all five methods and `--seeds N` seeds each (seeds `0..N`), and writes to
-//! `--out DIR` (default `reproduction`):
+//! all seven methods (the thesis's five and the journal's PM and TBF) and
+//! `--seeds N` seeds each (seeds `0..N`), and writes to `--out DIR`
+//! (default `reproduction`):
 //!
-//! - `tables.md`: Tables 3.1 and 4.1-4.6 in the thesis's shape, each arcmap
-//!   figure beside the thesis's (mean ± sample standard deviation over the
-//!   seeds when N > 1), plus a table of measures that do not reward
-//!   emptiness; the same tables are printed on stdout;
+//! - `tables.md`: Tables 3.1 and 4.1-4.6 in the thesis's shape (its five
+//!   methods), each arcmap figure beside the thesis's (mean ± sample
+//!   standard deviation over the seeds when N > 1); the seven methods side
+//!   by side on every scenario (error, fill ratio, CPU time; the thesis's
+//!   figures in brackets for its five, none for PM and TBF); and a table of
+//!   measures that do not reward emptiness, for the seven; the same tables
+//!   are printed on stdout;
 //! - `report.json`: one entry per scenario with its name and, per method,
 //!   the measures of `arcmap process` (`metrics::Measures` and `cpu_ms`) as
 //!   mean, standard deviation and per-seed values, and the thesis's values;
 //!   and `files`, every other file with its size and SHA-256;
 //! - `<scenario>.png`: a sheet of the world with the pair positions, the
-//!   arc map and the five maps, labelled (seed 0; see [`crate::sheet`]).
+//!   arc map and the seven maps, labelled (seed 0; see [`crate::sheet`]).
 //!
 //! The files are written as one set ([`output::OutputSet`]), after every
 //! run: a failed or killed reproduction leaves the previous folder or the
@@ -34,7 +38,7 @@
 //! Progress goes to stderr as one rewritten line when stderr is a terminal,
 //! and nothing is written there otherwise.
 
-use crate::thesis_tables::{self, ThesisValues, METHODS, SCENARIOS};
+use crate::thesis_tables::{self, ThesisValues, ALL_METHODS, METHODS, SCENARIOS};
 use crate::{output, picture, sheet};
 use anyhow::{bail, Context};
 use arcmap_core::metrics;
@@ -111,7 +115,7 @@ struct MethodRun {
 struct Run {
     scenario: usize,
     echoes: usize,
-    /// In [`METHODS`] order.
+    /// In [`ALL_METHODS`] order.
     methods: Vec<MethodRun>,
     /// The sheet, for seed 0.
     png: Option<Vec<u8>>,
@@ -152,12 +156,12 @@ fn stage(def: &ScenarioDef, seed: u64, sensor: &SensorParams) -> anyhow::Result<
 /// Timed calls per processor; the fastest is reported.
 const TIMINGS: usize = 3;
 
-/// Runs the five processors of one staged run, one after the other (the
+/// Runs the seven processors of one staged run, one after the other (the
 /// timed stage). Each is called [`TIMINGS`] times and its CPU time is the
 /// fastest call's, which filters out interruptions by other programs on
 /// the machine; the map is the first call's (the calls are deterministic).
 fn process_all(staged: &Staged) -> anyhow::Result<Vec<process::Outcome>> {
-    METHODS
+    ALL_METHODS
         .iter()
         .map(|name| {
             let method = method_of(name)?;
@@ -180,8 +184,8 @@ fn finish(
     outcomes: Vec<process::Outcome>,
 ) -> anyhow::Result<Run> {
     let (set, prepared) = (&staged.set, &staged.prepared);
-    let mut methods = Vec::with_capacity(METHODS.len());
-    let mut maps = Vec::with_capacity(METHODS.len());
+    let mut methods = Vec::with_capacity(ALL_METHODS.len());
+    let mut maps = Vec::with_capacity(ALL_METHODS.len());
     for outcome in outcomes {
         let measures = metrics::evaluate_processed(&outcome.map, &def.world);
         let mut json = match serde_json::to_value(&measures)? {
@@ -196,7 +200,7 @@ fn finish(
         maps.push(outcome.map);
     }
     let png = if seed == 0 {
-        let notes = METHODS
+        let notes = ALL_METHODS
             .iter()
             .zip(&methods)
             .map(|(name, m)| {
@@ -224,7 +228,7 @@ fn finish(
             world: &def.world,
             poses: &def.poses,
             votes: &prepared.votes,
-            maps: METHODS
+            maps: ALL_METHODS
                 .iter()
                 .zip(&maps)
                 .map(|(n, m)| (n.to_string(), m))
@@ -310,7 +314,7 @@ fn summarise(defs: &[ScenarioDef], runs: &[Run], seeds: u64, sensor: &SensorPara
         .map(|(si, def)| {
             let mine: Vec<&Run> = runs.iter().filter(|r| r.scenario == si).collect();
             let echoes: Vec<f64> = mine.iter().map(|r| r.echoes as f64).collect();
-            let methods = METHODS
+            let methods = ALL_METHODS
                 .iter()
                 .enumerate()
                 .map(|(mi, &method)| {
@@ -525,21 +529,14 @@ fn tables(report: &Report) -> String {
             md.push_str("|\n");
         }
     }
+    md.push_str(&seven_methods(report));
     md.push_str(
         "\n## Beyond the thesis: measures that do not reward emptiness\n\n\
          Each cell: mean distance from the map's occupied cells to the true faces (cm) / \
          share of the true faces within 5 cm of an occupied cell (%), means over the seeds.\n\n",
     );
-    md.push_str("| method |");
-    for s in SCENARIOS {
-        md.push_str(&format!(" {s} |"));
-    }
-    md.push_str("\n|---|");
-    for _ in SCENARIOS {
-        md.push_str("---|");
-    }
-    md.push('\n');
-    for m in METHODS {
+    scenario_header(&mut md);
+    for m in ALL_METHODS {
         md.push_str(&format!("| {m} |"));
         for s in SCENARIOS {
             let get = |k: &str| {
@@ -558,6 +555,48 @@ fn tables(report: &Report) -> String {
             ));
         }
         md.push('\n');
+    }
+    md
+}
+
+/// The header of a table with one column per scenario.
+fn scenario_header(md: &mut String) {
+    md.push_str("| method |");
+    for s in SCENARIOS {
+        md.push_str(&format!(" {s} |"));
+    }
+    md.push_str("\n|---|");
+    for _ in SCENARIOS {
+        md.push_str("---|");
+    }
+    md.push('\n');
+}
+
+/// The seven methods of the journal version on every scenario: one table
+/// per thesis measure, the thesis's figure in brackets where it has one
+/// (its five methods; PM and TBF were not in the thesis).
+fn seven_methods(report: &Report) -> String {
+    let mut md = String::from(
+        "\n## Beyond the thesis: the seven methods of the journal version\n\n\
+         The thesis's five and the two the journal adds (Barshan, IJRR 26(8), 2007): \
+         point marking along the line of sight (PM) and triangulation-based fusion \
+         (TBF, Wijk and Christensen 2000). The thesis's figures in brackets; PM and \
+         TBF have none.\n",
+    );
+    for (title, measure) in [
+        ("Mean absolute error (pixels)", Measure::Mae),
+        ("Fill ratio (percent)", Measure::Fill),
+        ("CPU time (arcmap ms, thesis s)", Measure::Cpu),
+    ] {
+        md.push_str(&format!("\n### {title}\n\n"));
+        scenario_header(&mut md);
+        for m in ALL_METHODS {
+            md.push_str(&format!("| {m} |"));
+            for s in SCENARIOS {
+                md.push_str(&format!(" {} |", cell(report, s, m, measure)));
+            }
+            md.push('\n');
+        }
     }
     md
 }
@@ -669,7 +708,7 @@ mod tests {
 
     #[test]
     fn every_table_name_is_a_process_method() {
-        for m in METHODS {
+        for m in ALL_METHODS {
             assert_eq!(method_of(m).unwrap().name(), m.to_ascii_lowercase());
         }
     }

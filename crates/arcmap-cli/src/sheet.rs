@@ -1,14 +1,15 @@
 //! One picture sheet per scenario for `arcmap reproduce`: the world with the
-//! measurement positions, the arc map and the five processed maps, labelled,
-//! on one PNG.
+//! measurement positions, the arc map and the processed maps (the seven
+//! methods), labelled, on one PNG.
 //!
-//! Layout: two rows of four panels, each cropped to the box around the
+//! Layout: rows of four panels (three for the seven methods), each cropped to the box around the
 //! world's surfaces and the pair positions plus [`MARGIN`] (the processors'
 //! grids are padded by 2.5 m, which would make the sheets mostly white):
 //!
 //! ```text
-//! | world + positions | arc map | BU | MP |
-//! | VT                | ATM     | DM | measures (text) |
+//! | world + positions | arc map | BU  | MP |
+//! | VT                | ATM     | DM  | PM |
+//! | TBF               | measures (text) |
 //! ```
 //!
 //! The world panel draws the true walls in light blue with the pair
@@ -41,7 +42,7 @@ pub struct SheetInput<'a> {
     /// The arc map.
     pub votes: &'a VoteGrid,
     /// The processed maps with their labels, in panel order (BU, MP, VT,
-    /// ATM, DM).
+    /// ATM, DM, PM, TBF in `reproduce`).
     pub maps: Vec<(String, &'a ProcessedMap)>,
     /// Lines of text for the last panel.
     pub notes: Vec<String>,

@@ -9,6 +9,11 @@
 /// The five methods in the order the thesis's tables list them.
 pub const METHODS: [&str; 5] = ["BU", "MP", "VT", "ATM", "DM"];
 
+/// The seven methods of the journal version (Barshan, IJRR 26(8), 2007):
+/// the thesis's five in their table order, then PM and TBF, which have no
+/// thesis values.
+pub const ALL_METHODS: [&str; 7] = ["BU", "MP", "VT", "ATM", "DM", "PM", "TBF"];
+
 /// The eight scenarios of `arcmap reproduce`, in the order of the tables.
 pub const SCENARIOS: [&str; 8] = [
     "example1", "example2", "room1-wf", "room2-wf", "room3-wf", "room1-vd", "room2-vd", "room3-vd",

@@ -10,7 +10,7 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
 const BIN: &str = env!("CARGO_BIN_EXE_arcmap");
-const METHODS: [&str; 5] = ["vt", "mp", "dm", "atm", "bu"];
+const METHODS: [&str; 7] = ["vt", "mp", "dm", "atm", "bu", "pm", "tbf"];
 
 fn arcmap(args: &[&str]) -> Output {
     Command::new(BIN)

@@ -6,7 +6,9 @@ use std::process::Command;
 const SCENARIOS: [&str; 8] = [
     "example1", "example2", "room1-wf", "room2-wf", "room3-wf", "room1-vd", "room2-vd", "room3-vd",
 ];
-const METHODS: [&str; 5] = ["BU", "MP", "VT", "ATM", "DM"];
+const METHODS: [&str; 7] = ["BU", "MP", "VT", "ATM", "DM", "PM", "TBF"];
+/// The thesis's five: the first five of [`METHODS`].
+const THESIS_METHODS: usize = 5;
 
 fn arcmap() -> Command {
     Command::new(env!("CARGO_BIN_EXE_arcmap"))
@@ -37,8 +39,10 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
         .lines()
         .filter(|l| METHODS.iter().any(|m| l.starts_with(&format!("| {m} "))))
         .collect();
-    // 5 methods in each of the 7 thesis tables and the extra one.
-    assert_eq!(rows.len(), 5 * 8, "{md}");
+    // The thesis's 5 methods in each of its 7 tables; all 7 in the three
+    // seven-method tables and in the one of measures beyond the thesis.
+    assert_eq!(rows.len(), THESIS_METHODS * 7 + 7 * 4, "{md}");
+    assert!(md.contains("the seven methods of the journal version"));
     for row in &rows {
         let cells: Vec<&str> = row.split('|').map(str::trim).collect();
         for c in &cells[2..cells.len() - 1] {
@@ -52,7 +56,8 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
         }
     }
 
-    // report.json: 8 entries, each with 5 methods, measures and thesis values.
+    // report.json: 8 entries, each with 7 methods and their measures, the
+    // thesis's values for its five, none for PM and TBF.
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
     // The thesis's own instrument by default.
@@ -64,15 +69,19 @@ fn reproduce_writes_full_tables_a_report_and_eight_sheets() {
     for (e, name) in entries.iter().zip(SCENARIOS) {
         assert_eq!(e["name"], name);
         let methods = e["methods"].as_array().unwrap();
-        assert_eq!(methods.len(), 5);
-        for (m, mname) in methods.iter().zip(METHODS) {
+        assert_eq!(methods.len(), 7);
+        for (k, (m, mname)) in methods.iter().zip(METHODS).enumerate() {
             assert_eq!(m["method"], mname);
             for k in ["mae_px", "fill_pct", "cpu_ms"] {
                 assert!(m["measures"][k]["mean"].is_number(), "{name} {mname} {k}");
             }
             let fill = m["measures"]["fill_pct"]["mean"].as_f64().unwrap();
             assert!((0.0..=100.0).contains(&fill));
-            assert!(m["thesis"]["mae_px"].is_number());
+            if k < THESIS_METHODS {
+                assert!(m["thesis"]["mae_px"].is_number(), "{mname}");
+            } else {
+                assert!(m["thesis"].is_null(), "{mname}");
+            }
             assert_eq!(m["per_seed"].as_array().unwrap().len(), 1);
         }
     }

@@ -9,9 +9,11 @@
 //! - the five processors of the thesis, one module each: voting and
 //!   thresholding ([`vt`]), morphological processing ([`mp`]), directional
 //!   maximum ([`dm`]), arc-transversal median ([`atm`]) and Bayesian update
-//!   ([`bu`]), behind one entry point ([`process`]);
+//!   ([`bu`]), and the two its journal version adds, point marking along
+//!   the line of sight ([`pm`]) and triangulation-based fusion ([`tbf`]),
+//!   behind one entry point ([`process`]);
 //! - processed maps ([`Map`]): [`BinaryMap`] (one byte a cell, so that VT
-//!   writes no more than it reads) for VT, MP, DM and ATM, `Map<f32>`
+//!   writes no more than it reads) for VT, MP, DM, ATM, PM and TBF, `Map<f32>`
 //!   (occupancy probabilities) for BU, either as a [`ProcessedMap`];
 //! - the success measures ([`metrics`]).
 //!

@@ -1,6 +1,6 @@
 //! The embedding API: a [`Mapper`] that a robot feeds echoes as they arrive
-//! and asks for the current map of any of the five methods (VT, MP, DM,
-//! ATM, BU) at any time.
+//! and asks for the current map of any of the seven methods (the thesis's
+//! VT, MP, DM, ATM, BU and the journal's PM and TBF) at any time.
 //!
 //! ```
 //! use arcmap_core::mapper::{Mapper, Method, Params};
@@ -50,6 +50,9 @@
 //!   cone with the update rule `p := p + q - p q`; a map is a copy.
 //! - ATM: the arcs, kept as they arrive; the transversal median is computed
 //!   over all of them on request (not yet incremental).
+//! - PM: the same arcs; a map marks each arc's line-of-sight point.
+//! - TBF: each echo's range reading ([`tbf::Reading`]), kept as it arrives;
+//!   the triangulation runs over all of them on request.
 //!
 //! Online equals batch: [`Mapper::add_batch`] gives the same state as
 //! [`Mapper::add`] on each echo in turn, whatever the thread count (votes
@@ -68,12 +71,15 @@ use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, Map, ProcessedMap};
 use crate::mp::{self, MpOp, MpParams};
+use crate::pm;
+use crate::tbf::{self, TbfParams};
 use crate::votes::VoteGrid;
 use crate::vt;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
-/// One of the thesis's five arc-map processors.
+/// One of the seven arc-map processors: the thesis's five and the two the
+/// journal version adds (Barshan, IJRR 26(8), 2007).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Method {
     /// Voting and thresholding (section 3.3).
@@ -86,13 +92,30 @@ pub enum Method {
     Atm,
     /// Bayesian update of an occupancy grid (section 3.1).
     Bu,
+    /// Point marking along the line of sight (the journal's baseline; [`pm`]).
+    Pm,
+    /// Triangulation-based fusion (Wijk and Christensen 2000; [`tbf`]).
+    Tbf,
 }
 
 impl Method {
-    /// All five, in the order of `--method all` and of reports.
-    pub const ALL: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
+    /// All seven, in the order of `--method all` and of reports: the
+    /// thesis's five first, in their old order, then PM and TBF.
+    pub const ALL: [Method; 7] = [
+        Method::Vt,
+        Method::Mp,
+        Method::Dm,
+        Method::Atm,
+        Method::Bu,
+        Method::Pm,
+        Method::Tbf,
+    ];
 
-    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`).
+    /// The thesis's five (the methods of its tables).
+    pub const THESIS: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
+
+    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`,
+    /// `"pm"`, `"tbf"`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Vt => "vt",
@@ -100,13 +123,15 @@ impl Method {
             Method::Dm => "dm",
             Method::Atm => "atm",
             Method::Bu => "bu",
+            Method::Pm => "pm",
+            Method::Tbf => "tbf",
         }
     }
 
     /// Whether the method needs the echoes themselves, not only the vote
-    /// grid (ATM needs the arcs, BU the ranges and bearings).
+    /// grid (ATM and PM need the arcs, BU and TBF the ranges and bearings).
     pub fn needs_echoes(self) -> bool {
-        matches!(self, Method::Atm | Method::Bu)
+        matches!(self, Method::Atm | Method::Bu | Method::Pm | Method::Tbf)
     }
 }
 
@@ -116,9 +141,10 @@ impl std::fmt::Display for Method {
     }
 }
 
-/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`.
+/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`, `pm`,
+/// `tbf`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu)")]
+#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu, pm, tbf)")]
 pub struct UnknownMethod(pub String);
 
 impl std::str::FromStr for Method {
@@ -205,13 +231,15 @@ pub struct Params {
     pub atm: AtmParams,
     /// BU: the sensor model of section 3.1.
     pub bu: BuParams,
+    /// TBF: baseline, crossing angle, confirmations.
+    pub tbf: TbfParams,
 }
 
 impl Default for Params {
     /// The thesis's indoor settings (section 4.1 and `wall_foll_map`): VT
     /// threshold 4, MP thinning four times, DM over the four Cartesian
     /// groups with no post-processing, arcs as `sonarPut5` draws them, and
-    /// ATM's and BU's module defaults. See
+    /// ATM's, BU's and TBF's module defaults. See
     /// [`Params::for_scenario`](crate::process) for the chapter 3 examples.
     fn default() -> Params {
         Params {
@@ -228,6 +256,7 @@ impl Default for Params {
             },
             atm: AtmParams::default(),
             bu: BuParams::default(),
+            tbf: TbfParams::default(),
         }
     }
 }
@@ -398,6 +427,8 @@ pub struct Mapper {
     /// BU's p_O and p_E; `None` when the caller runs BU itself.
     bu: Option<[Store<f64>; 2]>,
     arcs: Vec<Arc>,
+    /// TBF's readings, one per echo, in order.
+    readings: Vec<tbf::Reading>,
     echo_count: usize,
 }
 
@@ -409,6 +440,7 @@ type CellRuns = (Vec<usize>, Vec<(usize, usize)>);
 /// beams (occupancy, emptiness) on the lattice.
 struct Ready {
     arc: Arc,
+    reading: tbf::Reading,
     group: usize,
     beams: [Option<bu::Beam>; 2],
 }
@@ -470,6 +502,7 @@ impl Mapper {
             lattice,
             tiled,
             arcs: Vec::new(),
+            readings: Vec::new(),
             echo_count: 0,
         })
     }
@@ -531,9 +564,13 @@ impl Mapper {
                 });
             }
         }
+        // Every echo with an arc has a reading (same checks).
+        let reading =
+            tbf::Reading::from_echo(echo).map_err(|error| MapperError::Echo { index, error })?;
         let bu = &self.params.bu;
         Ok(Ready {
             arc,
+            reading,
             group: direction_group(echo.bearing),
             beams: [
                 bu::beam_of(echo, &self.lattice, bu, Which::Occupied),
@@ -552,6 +589,7 @@ impl Mapper {
         self.add_votes(&cells, &[(ready.group, cells.len())]);
         self.add_beams(std::slice::from_ref(&ready));
         self.arcs.push(ready.arc);
+        self.readings.push(ready.reading);
         self.echo_count += 1;
         Ok(())
     }
@@ -595,6 +633,7 @@ impl Mapper {
         }
         self.add_beams(&ready);
         self.arcs.extend(ready.iter().map(|r| r.arc));
+        self.readings.extend(ready.iter().map(|r| r.reading));
         self.echo_count += echoes.len();
         Ok(())
     }
@@ -754,6 +793,8 @@ impl Mapper {
                 ProcessedMap::Binary(atm::dilate_for_scoring(&map))
             }
             Method::Bu => ProcessedMap::Graded(self.occupancy()?),
+            Method::Pm => ProcessedMap::Binary(pm::mark(&self.arcs, &self.spec()?)),
+            Method::Tbf => ProcessedMap::Binary(tbf::map(&self.readings, &self.spec()?, &p.tbf)),
         })
     }
 

@@ -1,5 +1,6 @@
 //! One entry point for the five processors of the thesis (VT, MP, DM, ATM,
-//! BU), split into the two stages the thesis kept apart when it timed them.
+//! BU) and the two its journal version adds (PM, TBF), split into the two
+//! stages the thesis kept apart when it timed them.
 //!
 //! 1. [`prepare`] (untimed): checks the echoes, turns them into arcs and
 //!    draws the arc map (the [`VoteGrid`]) and, for DM, its sub-maps. The
@@ -84,7 +85,9 @@ use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, ProcessedMap};
 use crate::mapper::{Mapper, MapperError};
 use crate::mp::{self, MpOp, MpParams};
+use crate::pm;
 use crate::scenario::{EchoSet, PlannerKind, Scenario};
+use crate::tbf;
 use crate::votes::{ArcMapError, VoteGrid};
 use crate::vt;
 use std::time::{Duration, Instant};
@@ -125,8 +128,8 @@ impl Params {
     ///   centre (section 3.5), then bridging and dilation twice.
     ///
     /// In every case arcs follow `sonarPut5` ([`ArcOptions::default`](crate::arc::ArcOptions::default)), and
-    /// ATM and BU take their modules' defaults, which document their own
-    /// choices.
+    /// ATM, BU and TBF take their modules' defaults, which document their
+    /// own choices; PM has no parameters.
     ///
     /// A log simulated with the thesis's own sensor model
     /// ([`crate::SensorModel::Thesis`], `sonarPut5` ported) is processed as
@@ -212,7 +215,7 @@ pub enum ProcessError {
     /// The mapper refused an echo or its grid.
     #[error(transparent)]
     Mapper(#[from] MapperError),
-    /// ATM and BU need the echoes; a vote grid alone is not enough.
+    /// ATM, BU, PM and TBF need the echoes; a vote grid alone is not enough.
     #[error("{0} needs the echoes themselves (an echo log), not only a vote grid")]
     NeedsEchoes(Method),
 }
@@ -231,6 +234,8 @@ pub struct Prepared {
     pub arcs: Vec<Arc>,
     /// The echoes (empty for a vote-grid picture).
     pub echoes: Vec<Echo>,
+    /// TBF's range readings of the echoes (see [`crate::tbf::Reading`]).
+    pub readings: Vec<tbf::Reading>,
     /// Whether the echoes are known (false for [`Prepared::from_votes`]).
     pub has_echoes: bool,
 }
@@ -246,6 +251,7 @@ impl Prepared {
             votes,
             arcs: Vec::new(),
             echoes: Vec::new(),
+            readings: Vec::new(),
             has_echoes: false,
         }
     }
@@ -279,6 +285,7 @@ pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepare
         sub_maps: mapper.sub_maps()?,
         arcs: mapper.arcs().to_vec(),
         echoes: set.echoes.clone(),
+        readings: tbf::readings_of(&set.echoes),
         has_echoes: true,
     })
 }
@@ -289,7 +296,7 @@ pub struct Outcome {
     /// Which method.
     pub method: Method,
     /// The map as scored (ATM's dilated after timing, as the thesis did):
-    /// [`ProcessedMap::Binary`] for VT, MP, DM and ATM (one byte per cell,
+    /// [`ProcessedMap::Binary`] for VT, MP, DM, ATM, PM and TBF (one byte per cell,
     /// for VT's cost target), [`ProcessedMap::Graded`] for BU.
     pub map: ProcessedMap,
     /// Processing time: only the processing call, as between the thesis's
@@ -324,6 +331,10 @@ pub fn run(method: Method, prepared: &Prepared, params: &Params) -> Result<Outco
             let (map, cpu) = timed(|| bu::occupancy(&prepared.echoes, &prepared.spec, &params.bu));
             (ProcessedMap::Graded(map), cpu)
         }
+        Method::Pm => binary(timed(|| pm::mark(&prepared.arcs, &prepared.spec))),
+        Method::Tbf => binary(timed(|| {
+            tbf::map(&prepared.readings, &prepared.spec, &params.tbf)
+        })),
     };
     Ok(Outcome { method, map, cpu })
 }
@@ -561,7 +572,7 @@ mod tests {
     }
 
     #[test]
-    fn a_vote_grid_alone_runs_vt_mp_dm_only() {
+    fn a_vote_grid_alone_runs_vt_mp_dm_only_not_the_echo_methods() {
         let set = square_room();
         let params = Params::for_scenario(&set.scenario);
         let full = prepare(&set, spec_of(&set), &params).unwrap();
@@ -578,7 +589,7 @@ mod tests {
                 run(m, &full, &params).unwrap().map
             );
         }
-        for m in [Method::Atm, Method::Bu] {
+        for m in [Method::Atm, Method::Bu, Method::Pm, Method::Tbf] {
             assert_eq!(run(m, &votes_only, &p), Err(ProcessError::NeedsEchoes(m)));
         }
     }
