@@ -59,7 +59,10 @@
 //! looked up among the readings listed in the buckets a reading's box
 //! covers, confirmations among those of the bucket of the hypothesis, and
 //! counting stops at the threshold. The work is linear in the readings for
-//! a bounded density of readings per area. Pairs are formed in parallel
+//! a bounded density of readings per area; where the same places are
+//! measured again and again, [`TbfParams::max_partners`] caps the partners
+//! of each reading (an even subsample, as ATM's cap), so that the pairs
+//! stay linear in the readings. Pairs are formed in parallel
 //! over the first reading and collected in reading order, so the points do
 //! not depend on the thread count.
 //!
@@ -164,6 +167,12 @@ pub struct TbfParams {
     pub range_tolerance: f64,
     /// Other readings needed to keep a hypothesis (default 2).
     pub min_confirmations: usize,
+    /// Most partners triangulated with each reading (over the readings
+    /// after it in input order that pass the baseline test); beyond that,
+    /// an evenly strided deterministic subsample. `None`: all (the pairs,
+    /// hence the cost, grow with the square of the reading density).
+    /// Default [`DEFAULT_MAX_PARTNERS`].
+    pub max_partners: Option<usize>,
 }
 
 /// The default [`TbfParams::max_baseline`], metres.
@@ -174,6 +183,11 @@ pub const DEFAULT_MIN_CROSSING_ANGLE_DEG: f64 = 10.0;
 pub const DEFAULT_RANGE_TOLERANCE: f64 = 0.01;
 /// The default [`TbfParams::min_confirmations`].
 pub const DEFAULT_MIN_CONFIRMATIONS: usize = 2;
+/// The default [`TbfParams::max_partners`]: not reached on room 1 with
+/// wall following (seed 0; checked by the `pm_tbf` bench), so it changes
+/// nothing there; it bounds the work per reading when the same places are
+/// measured over and over.
+pub const DEFAULT_MAX_PARTNERS: usize = 200;
 
 impl Default for TbfParams {
     fn default() -> Self {
@@ -182,6 +196,7 @@ impl Default for TbfParams {
             min_crossing_angle: DEFAULT_MIN_CROSSING_ANGLE_DEG.to_radians(),
             range_tolerance: DEFAULT_RANGE_TOLERANCE,
             min_confirmations: DEFAULT_MIN_CONFIRMATIONS,
+            max_partners: Some(DEFAULT_MAX_PARTNERS),
         }
     }
 }
@@ -375,10 +390,11 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
         .map_init(
             // A per-thread stamp per reading (the last i that listed it),
             // to look at each partner once.
-            || vec![u32::MAX; n],
-            |stamp, i| {
+            || (vec![u32::MAX; n], Vec::<u32>::new()),
+            |(stamp, partners), i| {
                 let mut out = Vec::new();
                 let Some(a) = &indexed[i] else { return out };
+                partners.clear();
                 let (x0, x1, y0, y1) = buckets.range(&a.min, &a.max);
                 for y in y0..=y1 {
                     for x in x0..=x1 {
@@ -396,27 +412,37 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
                             {
                                 continue;
                             }
-                            let (ra, rb) = (&a.reading, &b.reading);
-                            let baseline2 = (rb.sensor - ra.sensor).norm_squared();
-                            if baseline2 == 0.0 || baseline2 > max_baseline2 {
-                                continue;
+                            let baseline2 = (b.reading.sensor - a.reading.sensor).norm_squared();
+                            if baseline2 > 0.0 && baseline2 <= max_baseline2 {
+                                partners.push(j);
                             }
-                            let (pts, m) = circle_circle(ra.sensor, ra.range, rb.sensor, rb.range);
-                            for p in &pts[..m] {
-                                let (u, v) = (p - ra.sensor, p - rb.sensor);
-                                let cross = (u.x * v.y - u.y * v.x).abs();
-                                // The angle between the radii, folded into
-                                // [0, 90] degrees like ATM's.
-                                if cross < tan_min * u.dot(&v).abs() {
-                                    continue;
-                                }
-                                if a.reading.sees(&a.dir, a.cos_half, p)
-                                    && b.reading.sees(&b.dir, b.cos_half, p)
-                                    && confirmed(p, i, ju)
-                                {
-                                    out.push(*p);
-                                }
-                            }
+                        }
+                    }
+                }
+                // Bounded work per reading: an even, deterministic
+                // subsample of the partners when there are too many.
+                let stride = match params.max_partners {
+                    Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
+                    _ => 1,
+                };
+                for &j in partners.iter().step_by(stride) {
+                    let ju = j as usize;
+                    let Some(b) = &indexed[ju] else { continue };
+                    let (ra, rb) = (&a.reading, &b.reading);
+                    let (pts, m) = circle_circle(ra.sensor, ra.range, rb.sensor, rb.range);
+                    for p in &pts[..m] {
+                        let (u, v) = (p - ra.sensor, p - rb.sensor);
+                        let cross = (u.x * v.y - u.y * v.x).abs();
+                        // The angle between the radii, folded into [0, 90]
+                        // degrees like ATM's.
+                        if cross < tan_min * u.dot(&v).abs() {
+                            continue;
+                        }
+                        if ra.sees(&a.dir, a.cos_half, p)
+                            && rb.sees(&b.dir, b.cos_half, p)
+                            && confirmed(p, i, ju)
+                        {
+                            out.push(*p);
                         }
                     }
                 }
