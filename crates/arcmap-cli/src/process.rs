@@ -57,8 +57,10 @@ pub struct ProcessArgs {
     pub iterations: Option<u32>,
     /// DM: direction of interest: groups (the four Cartesian sub-maps,
     /// indoors), rows, cols (all echoes in one map, scanned per row / per
-    /// column), radial (about the planner's centre, or the grid's centre).
-    #[arg(long, value_name = "rows|cols|groups|radial")]
+    /// column), radial (about the planner's centre, or the grid's centre),
+    /// auto (the default's sub-maps, each scanned perpendicular to the
+    /// maximum spread of its votes; `arcmap_core::dm::spread_of`).
+    #[arg(long, value_name = "rows|cols|groups|radial|auto")]
     pub doi: Option<String>,
     /// DM: passes of bridge + dilate after the maximum (thesis: 0 indoors,
     /// 2 in the chapter 3 examples).
@@ -138,15 +140,21 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
     })
 }
 
-fn parse_doi(s: &str, radial_centre: Point2) -> anyhow::Result<DmLayout> {
+/// `--doi`; `auto` keeps the current layout's sub-maps (the four groups,
+/// or one map) and lets each one's spread give its direction.
+fn parse_doi(s: &str, radial_centre: Point2, current: DmLayout) -> anyhow::Result<DmLayout> {
     Ok(match s.to_ascii_lowercase().as_str() {
+        "auto" => match current {
+            DmLayout::Groups | DmLayout::AutoGroups => DmLayout::AutoGroups,
+            _ => DmLayout::AutoSingle,
+        },
         "groups" => DmLayout::Groups,
         "rows" => DmLayout::Single(Doi::Rows),
         "cols" | "columns" => DmLayout::Single(Doi::Cols),
         "radial" => DmLayout::Radial {
             centre: radial_centre,
         },
-        other => bail!("unknown --doi '{other}' (known: rows, cols, groups, radial)"),
+        other => bail!("unknown --doi '{other}' (known: rows, cols, groups, radial, auto)"),
     })
 }
 
@@ -170,7 +178,7 @@ fn apply_flags(
         params.mp.iterations = n;
     }
     if let Some(d) = &args.doi {
-        params.dm.layout = parse_doi(d, radial_centre)?;
+        params.dm.layout = parse_doi(d, radial_centre, params.dm.layout)?;
     }
     if let Some(n) = args.dm_post_passes {
         params.dm.post_passes = n;
@@ -370,7 +378,11 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
                 DmLayout::Single(d) => d,
                 _ => Doi::Cols,
             };
-            (Prepared::from_votes(votes, doi), params, None)
+            let mut prepared = Prepared::from_votes(votes, doi);
+            if params.dm.layout == DmLayout::AutoSingle {
+                prepared.sub_maps = prepared.sub_maps.with_auto_doi();
+            }
+            (prepared, params, None)
         }
     };
 

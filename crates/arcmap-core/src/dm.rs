@@ -175,6 +175,93 @@ impl SubMaps {
     }
 }
 
+/// The spread of an arc map: the direction along which its votes spread
+/// most, and the scan direction perpendicular to it (see
+/// [`spread_of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spread {
+    /// Direction of the maximum spread, radians in `(-pi/2, pi/2]` from +x.
+    pub axis: f64,
+    /// The Cartesian scan direction nearest the perpendicular to `axis`:
+    /// [`Doi::Cols`] (scan along y) when the spread is nearer x, else
+    /// [`Doi::Rows`].
+    pub doi: Doi,
+}
+
+/// DM without a given direction: the thesis's rule (chapter 5: the DOI is
+/// "perpendicular to the direction along which the spread of the collected
+/// data is maximum") as an estimator.
+///
+/// The data are the arc map's cells, each weighted by its votes; their
+/// spread is the vote-weighted covariance of the cell centres (`S_xx`,
+/// `S_yy`, `S_xy`), and its direction of maximum spread is the principal
+/// axis, `axis = atan2(2 S_xy, S_xx - S_yy) / 2`. The DOI is perpendicular
+/// to it. DM's kernel scans rows or columns, so the DOI is snapped to the
+/// nearer of the two: columns when `|axis| <= 45` degrees (`S_xx >= S_yy`),
+/// rows otherwise. Per map: call it on each sub-map of a layout (the four
+/// direction groups, or the one map of example 1) to get one direction per
+/// group ([`SubMaps::with_auto_doi`]). `None` for a map without votes.
+///
+/// ```
+/// use arcmap_core::dm::{spread_of, Doi};
+/// use arcmap_core::{GridSpec, Point2, VoteGrid};
+/// // Votes along a horizontal line: spread along x, so scan along y.
+/// let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 20, 20).unwrap();
+/// let mut v = vec![0u16; 400];
+/// for c in 2..18 { v[10 * 20 + c] = 3; }
+/// let s = spread_of(&VoteGrid::from_votes(spec, v).unwrap()).unwrap();
+/// assert_eq!(s.doi, Doi::Cols);
+/// assert!(s.axis.abs() < 1e-9);
+/// ```
+pub fn spread_of(grid: &VoteGrid) -> Option<Spread> {
+    let w = grid.spec.width;
+    // Sums about the grid's own cell indices, in f64: exact enough for any
+    // grid arcmap allocates (at most 2^28 cells of at most 65535 votes).
+    let (mut n, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for (i, &v) in grid.votes.iter().enumerate() {
+        if v == 0 {
+            continue;
+        }
+        let (x, y, m) = ((i % w) as f64, (i / w) as f64, f64::from(v));
+        n += m;
+        sx += m * x;
+        sy += m * y;
+        sxx += m * x * x;
+        syy += m * y * y;
+        sxy += m * x * y;
+    }
+    if n == 0.0 {
+        return None;
+    }
+    let (mx, my) = (sx / n, sy / n);
+    let cxx = sxx / n - mx * mx;
+    let cyy = syy / n - my * my;
+    let cxy = sxy / n - mx * my;
+    let mut axis = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    if axis <= -std::f64::consts::FRAC_PI_2 {
+        axis += std::f64::consts::PI;
+    }
+    Some(Spread {
+        axis,
+        doi: if cxx >= cyy { Doi::Cols } else { Doi::Rows },
+    })
+}
+
+impl SubMaps {
+    /// The same sub-maps, each scanned along the direction [`spread_of`]
+    /// finds for it (DM without a given direction, per direction group);
+    /// a sub-map without votes keeps its direction.
+    pub fn with_auto_doi(mut self) -> SubMaps {
+        for (doi, grid) in &mut self.grids {
+            if let Some(s) = spread_of(grid) {
+                *doi = s.doi;
+            }
+        }
+        self
+    }
+}
+
 /// Where the scan lines run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

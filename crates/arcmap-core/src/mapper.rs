@@ -174,16 +174,26 @@ pub enum DmLayout {
         /// Centre of the rays, metres.
         centre: Point2,
     },
+    /// The four groups of [`DmLayout::Groups`], each scanned along the
+    /// direction its own spread gives ([`dm::spread_of`]: DM without a
+    /// given direction, per direction group).
+    AutoGroups,
+    /// All echoes in one map, scanned along the direction its spread gives
+    /// ([`dm::spread_of`]).
+    AutoSingle,
 }
 
 impl DmLayout {
-    /// A short name: `groups`, `rows`, `cols` or `radial`.
+    /// A short name: `groups`, `rows`, `cols`, `radial`, `auto-groups` or
+    /// `auto`.
     pub fn name(&self) -> &'static str {
         match self {
             DmLayout::Groups => "groups",
             DmLayout::Single(Doi::Rows) => "rows",
             DmLayout::Single(Doi::Cols) => "cols",
             DmLayout::Radial { .. } => "radial",
+            DmLayout::AutoGroups => "auto-groups",
+            DmLayout::AutoSingle => "auto",
         }
     }
 }
@@ -482,7 +492,7 @@ impl Mapper {
         keep_bu: bool,
     ) -> Result<Mapper, MapperError> {
         let groups = match params.dm.layout {
-            DmLayout::Groups => Some([
+            DmLayout::Groups | DmLayout::AutoGroups => Some([
                 Store::new(&lattice, tiled)?,
                 Store::new(&lattice, tiled)?,
                 Store::new(&lattice, tiled)?,
@@ -742,15 +752,23 @@ impl Mapper {
     pub fn sub_maps(&self) -> Result<SubMaps, MapperError> {
         let (first, spec) = self.view()?;
         Ok(match (&self.groups, self.params.dm.layout) {
-            (Some(groups), _) => {
+            (Some(groups), layout) => {
                 let mut grids = Vec::with_capacity(4);
                 for (g, store) in groups.iter().enumerate() {
                     let grid = VoteGrid::from_votes(spec, store.dense(first, &spec))?;
                     grids.push((Doi::of_group(g), grid));
                 }
-                SubMaps { spec, grids }
+                let sub = SubMaps { spec, grids };
+                if layout == DmLayout::AutoGroups {
+                    sub.with_auto_doi()
+                } else {
+                    sub
+                }
             }
             (None, DmLayout::Single(doi)) => SubMaps::single(self.votes()?, doi),
+            (None, DmLayout::AutoSingle) => {
+                SubMaps::single(self.votes()?, Doi::Cols).with_auto_doi()
+            }
             // The radial scan ignores the Cartesian direction.
             (None, _) => SubMaps::single(self.votes()?, Doi::Cols),
         })
@@ -1064,6 +1082,28 @@ mod tests {
         );
         assert_eq!(at(1.2, 0.1), OccupancyGrid::UNKNOWN, "outside every cone");
         assert_eq!(g.get(g.spec().width, 0), None);
+    }
+
+    #[test]
+    fn automatic_directions_are_the_thesis_axes_on_a_room() {
+        let echoes = square_room(Point2::new(0.0, 0.0));
+        let run = |layout: DmLayout| {
+            let mut params = Params::default();
+            params.dm.layout = layout;
+            let mut m = Mapper::with_grid(room_spec(), params).unwrap();
+            m.add_batch(&echoes).unwrap();
+            let dois: Vec<Doi> = m.sub_maps().unwrap().grids.iter().map(|g| g.0).collect();
+            (dois, m.map(Method::Dm).unwrap())
+        };
+        let (given, dm_given) = run(DmLayout::Groups);
+        let (auto, dm_auto) = run(DmLayout::AutoGroups);
+        assert_eq!(given, [Doi::Rows, Doi::Cols, Doi::Rows, Doi::Cols]);
+        assert_eq!(auto, given);
+        assert!(dm_auto == dm_given);
+        // All four walls in one map: the room is wider than high, so the
+        // votes spread most along x and the scan runs along y.
+        let (single, _) = run(DmLayout::AutoSingle);
+        assert_eq!(single, [Doi::Cols]);
     }
 
     #[test]
