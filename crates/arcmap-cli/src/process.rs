@@ -237,6 +237,7 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
             "min_crossing_angle_deg": params.tbf.min_crossing_angle.to_degrees(),
             "range_tolerance_m": params.tbf.range_tolerance,
             "min_confirmations": params.tbf.min_confirmations,
+            "max_partners": params.tbf.max_partners,
         }),
     }
 }
