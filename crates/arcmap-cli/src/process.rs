@@ -30,8 +30,8 @@ pub const REPORT_SCHEMA_VERSION: u32 = 1;
 /// Arguments of `arcmap process`.
 #[derive(Debug, clap::Args)]
 pub struct ProcessArgs {
-    /// Methods to run: vt, mp, dm, atm, bu, or all (comma-separated list
-    /// allowed, e.g. `vt,dm`).
+    /// Methods to run: vt, mp, dm, atm, bu, pm, tbf, or all (the seven;
+    /// comma-separated list allowed, e.g. `vt,dm`).
     #[arg(short, long, default_value = "all")]
     pub method: String,
     /// The echo log (MCAP) to read; `-` for stdin. Default: stdin when it is
@@ -57,8 +57,10 @@ pub struct ProcessArgs {
     pub iterations: Option<u32>,
     /// DM: direction of interest: groups (the four Cartesian sub-maps,
     /// indoors), rows, cols (all echoes in one map, scanned per row / per
-    /// column), radial (about the planner's centre, or the grid's centre).
-    #[arg(long, value_name = "rows|cols|groups|radial")]
+    /// column), radial (about the planner's centre, or the grid's centre),
+    /// auto (the default's sub-maps, each scanned perpendicular to the
+    /// maximum spread of its votes; `arcmap_core::dm::spread_of`).
+    #[arg(long, value_name = "rows|cols|groups|radial|auto")]
     pub doi: Option<String>,
     /// DM: passes of bridge + dilate after the maximum (thesis: 0 indoors,
     /// 2 in the chapter 3 examples).
@@ -138,15 +140,21 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
     })
 }
 
-fn parse_doi(s: &str, radial_centre: Point2) -> anyhow::Result<DmLayout> {
+/// `--doi`; `auto` keeps the current layout's sub-maps (the four groups,
+/// or one map) and lets each one's spread give its direction.
+fn parse_doi(s: &str, radial_centre: Point2, current: DmLayout) -> anyhow::Result<DmLayout> {
     Ok(match s.to_ascii_lowercase().as_str() {
+        "auto" => match current {
+            DmLayout::Groups | DmLayout::AutoGroups => DmLayout::AutoGroups,
+            _ => DmLayout::AutoSingle,
+        },
         "groups" => DmLayout::Groups,
         "rows" => DmLayout::Single(Doi::Rows),
         "cols" | "columns" => DmLayout::Single(Doi::Cols),
         "radial" => DmLayout::Radial {
             centre: radial_centre,
         },
-        other => bail!("unknown --doi '{other}' (known: rows, cols, groups, radial)"),
+        other => bail!("unknown --doi '{other}' (known: rows, cols, groups, radial, auto)"),
     })
 }
 
@@ -170,7 +178,7 @@ fn apply_flags(
         params.mp.iterations = n;
     }
     if let Some(d) = &args.doi {
-        params.dm.layout = parse_doi(d, radial_centre)?;
+        params.dm.layout = parse_doi(d, radial_centre, params.dm.layout)?;
     }
     if let Some(n) = args.dm_post_passes {
         params.dm.post_passes = n;
@@ -222,6 +230,15 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
             },
         }),
         Method::Bu => serde_json::to_value(params.bu).unwrap_or(serde_json::Value::Null),
+        // One cell per echo: nothing to set.
+        Method::Pm => json!({}),
+        Method::Tbf => json!({
+            "max_baseline_m": params.tbf.max_baseline,
+            "min_crossing_angle_deg": params.tbf.min_crossing_angle.to_degrees(),
+            "range_tolerance_m": params.tbf.range_tolerance,
+            "min_confirmations": params.tbf.min_confirmations,
+            "max_partners": params.tbf.max_partners,
+        }),
     }
 }
 
@@ -288,7 +305,7 @@ pub struct Report {
     pub arcs: Option<serde_json::Value>,
     /// Largest vote count in the arc map.
     pub max_votes: u16,
-    /// One entry per method run, in the order vt, mp, dm, atm, bu.
+    /// One entry per method run, in the order vt, mp, dm, atm, bu, pm, tbf.
     pub methods: Vec<MethodReport>,
     /// Every other file of the output set, by name, with its size and
     /// SHA-256, so that a reader can check that the folder is one whole set.
@@ -362,7 +379,11 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
                 DmLayout::Single(d) => d,
                 _ => Doi::Cols,
             };
-            (Prepared::from_votes(votes, doi), params, None)
+            let mut prepared = Prepared::from_votes(votes, doi);
+            if params.dm.layout == DmLayout::AutoSingle {
+                prepared.sub_maps = prepared.sub_maps.with_auto_doi();
+            }
+            (prepared, params, None)
         }
     };
 

@@ -1,6 +1,6 @@
 //! The embedding API: a [`Mapper`] that a robot feeds echoes as they arrive
-//! and asks for the current map of any of the five methods (VT, MP, DM,
-//! ATM, BU) at any time.
+//! and asks for the current map of any of the seven methods (the thesis's
+//! VT, MP, DM, ATM, BU and the journal's PM and TBF) at any time.
 //!
 //! ```
 //! use arcmap_core::mapper::{Mapper, Method, Params};
@@ -50,6 +50,9 @@
 //!   cone with the update rule `p := p + q - p q`; a map is a copy.
 //! - ATM: the arcs, kept as they arrive; the transversal median is computed
 //!   over all of them on request (not yet incremental).
+//! - PM: the same arcs; a map marks each arc's line-of-sight point.
+//! - TBF: each echo's range reading ([`tbf::Reading`]), kept as it arrives;
+//!   the triangulation runs over all of them on request.
 //!
 //! Online equals batch: [`Mapper::add_batch`] gives the same state as
 //! [`Mapper::add`] on each echo in turn, whatever the thread count (votes
@@ -68,12 +71,15 @@ use crate::geometry::Point2;
 use crate::grid::{GridError, GridSpec};
 use crate::map::{BinaryMap, Map, ProcessedMap};
 use crate::mp::{self, MpOp, MpParams};
+use crate::pm;
+use crate::tbf::{self, TbfParams};
 use crate::votes::VoteGrid;
 use crate::vt;
 use rayon::prelude::*;
 use std::collections::HashMap;
 
-/// One of the thesis's five arc-map processors.
+/// One of the seven arc-map processors: the thesis's five and the two the
+/// journal version adds (Barshan, IJRR 26(8), 2007).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Method {
     /// Voting and thresholding (section 3.3).
@@ -86,13 +92,30 @@ pub enum Method {
     Atm,
     /// Bayesian update of an occupancy grid (section 3.1).
     Bu,
+    /// Point marking along the line of sight (the journal's baseline; [`pm`]).
+    Pm,
+    /// Triangulation-based fusion (Wijk and Christensen 2000; [`tbf`]).
+    Tbf,
 }
 
 impl Method {
-    /// All five, in the order of `--method all` and of reports.
-    pub const ALL: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
+    /// All seven, in the order of `--method all` and of reports: the
+    /// thesis's five first, in their old order, then PM and TBF.
+    pub const ALL: [Method; 7] = [
+        Method::Vt,
+        Method::Mp,
+        Method::Dm,
+        Method::Atm,
+        Method::Bu,
+        Method::Pm,
+        Method::Tbf,
+    ];
 
-    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`).
+    /// The thesis's five (the methods of its tables).
+    pub const THESIS: [Method; 5] = [Method::Vt, Method::Mp, Method::Dm, Method::Atm, Method::Bu];
+
+    /// The lowercase short name (`"vt"`, `"mp"`, `"dm"`, `"atm"`, `"bu"`,
+    /// `"pm"`, `"tbf"`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Vt => "vt",
@@ -100,13 +123,15 @@ impl Method {
             Method::Dm => "dm",
             Method::Atm => "atm",
             Method::Bu => "bu",
+            Method::Pm => "pm",
+            Method::Tbf => "tbf",
         }
     }
 
     /// Whether the method needs the echoes themselves, not only the vote
-    /// grid (ATM needs the arcs, BU the ranges and bearings).
+    /// grid (ATM and PM need the arcs, BU and TBF the ranges and bearings).
     pub fn needs_echoes(self) -> bool {
-        matches!(self, Method::Atm | Method::Bu)
+        matches!(self, Method::Atm | Method::Bu | Method::Pm | Method::Tbf)
     }
 }
 
@@ -116,9 +141,10 @@ impl std::fmt::Display for Method {
     }
 }
 
-/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`.
+/// A method name that is not one of `vt`, `mp`, `dm`, `atm`, `bu`, `pm`,
+/// `tbf`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu)")]
+#[error("unknown method '{0}' (known: vt, mp, dm, atm, bu, pm, tbf)")]
 pub struct UnknownMethod(pub String);
 
 impl std::str::FromStr for Method {
@@ -148,16 +174,26 @@ pub enum DmLayout {
         /// Centre of the rays, metres.
         centre: Point2,
     },
+    /// The four groups of [`DmLayout::Groups`], each scanned along the
+    /// direction its own spread gives ([`dm::spread_of`]: DM without a
+    /// given direction, per direction group).
+    AutoGroups,
+    /// All echoes in one map, scanned along the direction its spread gives
+    /// ([`dm::spread_of`]).
+    AutoSingle,
 }
 
 impl DmLayout {
-    /// A short name: `groups`, `rows`, `cols` or `radial`.
+    /// A short name: `groups`, `rows`, `cols`, `radial`, `auto-groups` or
+    /// `auto`.
     pub fn name(&self) -> &'static str {
         match self {
             DmLayout::Groups => "groups",
             DmLayout::Single(Doi::Rows) => "rows",
             DmLayout::Single(Doi::Cols) => "cols",
             DmLayout::Radial { .. } => "radial",
+            DmLayout::AutoGroups => "auto-groups",
+            DmLayout::AutoSingle => "auto",
         }
     }
 }
@@ -205,13 +241,15 @@ pub struct Params {
     pub atm: AtmParams,
     /// BU: the sensor model of section 3.1.
     pub bu: BuParams,
+    /// TBF: baseline, crossing angle, confirmations.
+    pub tbf: TbfParams,
 }
 
 impl Default for Params {
     /// The thesis's indoor settings (section 4.1 and `wall_foll_map`): VT
     /// threshold 4, MP thinning four times, DM over the four Cartesian
     /// groups with no post-processing, arcs as `sonarPut5` draws them, and
-    /// ATM's and BU's module defaults. See
+    /// ATM's, BU's and TBF's module defaults. See
     /// [`Params::for_scenario`](crate::process) for the chapter 3 examples.
     fn default() -> Params {
         Params {
@@ -228,6 +266,7 @@ impl Default for Params {
             },
             atm: AtmParams::default(),
             bu: BuParams::default(),
+            tbf: TbfParams::default(),
         }
     }
 }
@@ -398,6 +437,8 @@ pub struct Mapper {
     /// BU's p_O and p_E; `None` when the caller runs BU itself.
     bu: Option<[Store<f64>; 2]>,
     arcs: Vec<Arc>,
+    /// TBF's readings, one per echo, in order.
+    readings: Vec<tbf::Reading>,
     echo_count: usize,
 }
 
@@ -409,6 +450,7 @@ type CellRuns = (Vec<usize>, Vec<(usize, usize)>);
 /// beams (occupancy, emptiness) on the lattice.
 struct Ready {
     arc: Arc,
+    reading: tbf::Reading,
     group: usize,
     beams: [Option<bu::Beam>; 2],
 }
@@ -450,7 +492,7 @@ impl Mapper {
         keep_bu: bool,
     ) -> Result<Mapper, MapperError> {
         let groups = match params.dm.layout {
-            DmLayout::Groups => Some([
+            DmLayout::Groups | DmLayout::AutoGroups => Some([
                 Store::new(&lattice, tiled)?,
                 Store::new(&lattice, tiled)?,
                 Store::new(&lattice, tiled)?,
@@ -470,6 +512,7 @@ impl Mapper {
             lattice,
             tiled,
             arcs: Vec::new(),
+            readings: Vec::new(),
             echo_count: 0,
         })
     }
@@ -531,9 +574,13 @@ impl Mapper {
                 });
             }
         }
+        // Every echo with an arc has a reading (same checks).
+        let reading =
+            tbf::Reading::from_echo(echo).map_err(|error| MapperError::Echo { index, error })?;
         let bu = &self.params.bu;
         Ok(Ready {
             arc,
+            reading,
             group: direction_group(echo.bearing),
             beams: [
                 bu::beam_of(echo, &self.lattice, bu, Which::Occupied),
@@ -552,6 +599,7 @@ impl Mapper {
         self.add_votes(&cells, &[(ready.group, cells.len())]);
         self.add_beams(std::slice::from_ref(&ready));
         self.arcs.push(ready.arc);
+        self.readings.push(ready.reading);
         self.echo_count += 1;
         Ok(())
     }
@@ -595,6 +643,7 @@ impl Mapper {
         }
         self.add_beams(&ready);
         self.arcs.extend(ready.iter().map(|r| r.arc));
+        self.readings.extend(ready.iter().map(|r| r.reading));
         self.echo_count += echoes.len();
         Ok(())
     }
@@ -703,15 +752,23 @@ impl Mapper {
     pub fn sub_maps(&self) -> Result<SubMaps, MapperError> {
         let (first, spec) = self.view()?;
         Ok(match (&self.groups, self.params.dm.layout) {
-            (Some(groups), _) => {
+            (Some(groups), layout) => {
                 let mut grids = Vec::with_capacity(4);
                 for (g, store) in groups.iter().enumerate() {
                     let grid = VoteGrid::from_votes(spec, store.dense(first, &spec))?;
                     grids.push((Doi::of_group(g), grid));
                 }
-                SubMaps { spec, grids }
+                let sub = SubMaps { spec, grids };
+                if layout == DmLayout::AutoGroups {
+                    sub.with_auto_doi()
+                } else {
+                    sub
+                }
             }
             (None, DmLayout::Single(doi)) => SubMaps::single(self.votes()?, doi),
+            (None, DmLayout::AutoSingle) => {
+                SubMaps::single(self.votes()?, Doi::Cols).with_auto_doi()
+            }
             // The radial scan ignores the Cartesian direction.
             (None, _) => SubMaps::single(self.votes()?, Doi::Cols),
         })
@@ -754,6 +811,8 @@ impl Mapper {
                 ProcessedMap::Binary(atm::dilate_for_scoring(&map))
             }
             Method::Bu => ProcessedMap::Graded(self.occupancy()?),
+            Method::Pm => ProcessedMap::Binary(pm::mark(&self.arcs, &self.spec()?)),
+            Method::Tbf => ProcessedMap::Binary(tbf::map(&self.readings, &self.spec()?, &p.tbf)),
         })
     }
 
@@ -1023,6 +1082,28 @@ mod tests {
         );
         assert_eq!(at(1.2, 0.1), OccupancyGrid::UNKNOWN, "outside every cone");
         assert_eq!(g.get(g.spec().width, 0), None);
+    }
+
+    #[test]
+    fn automatic_directions_are_the_thesis_axes_on_a_room() {
+        let echoes = square_room(Point2::new(0.0, 0.0));
+        let run = |layout: DmLayout| {
+            let mut params = Params::default();
+            params.dm.layout = layout;
+            let mut m = Mapper::with_grid(room_spec(), params).unwrap();
+            m.add_batch(&echoes).unwrap();
+            let dois: Vec<Doi> = m.sub_maps().unwrap().grids.iter().map(|g| g.0).collect();
+            (dois, m.map(Method::Dm).unwrap())
+        };
+        let (given, dm_given) = run(DmLayout::Groups);
+        let (auto, dm_auto) = run(DmLayout::AutoGroups);
+        assert_eq!(given, [Doi::Rows, Doi::Cols, Doi::Rows, Doi::Cols]);
+        assert_eq!(auto, given);
+        assert!(dm_auto == dm_given);
+        // All four walls in one map: the room is wider than high, so the
+        // votes spread most along x and the scan runs along y.
+        let (single, _) = run(DmLayout::AutoSingle);
+        assert_eq!(single, [Doi::Cols]);
     }
 
     #[test]
