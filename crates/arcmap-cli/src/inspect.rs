@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `arcmap inspect`.
 #[derive(Debug, clap::Args)]
 pub struct InspectArgs {
-    /// The echo log, or `-` for standard input.
+    /// The echo log or a ROS 2 bag (imported with the defaults of `arcmap
+    /// import`), or `-` for standard input.
     #[arg(value_name = "FILE|-")]
     pub input: PathBuf,
     /// Print the summary as one JSON object instead of text.
@@ -134,29 +135,90 @@ pub fn render_text(source: &str, s: &Summary) -> String {
     out
 }
 
+/// What [`read_log`] read.
+pub struct LogInput {
+    /// The echoes and their scenario.
+    pub set: EchoSet,
+    /// A name for the source ("standard input" or the path).
+    pub source: String,
+    /// Whether the input was a ROS 2 bag, imported on the way in.
+    pub from_bag: bool,
+}
+
 /// Reads the echo log named on the command line: a file, or standard input
 /// for `-` (refused when it is a terminal, where reading would just hang).
-/// Returns the set and a name for the source ("standard input" or the path).
-/// Shared by every command that takes a log (`inspect`, `process`).
-pub fn read_log(input: &Path) -> anyhow::Result<(EchoSet, String)> {
-    if input.as_os_str() == "-" {
+/// A ROS 2 bag (an MCAP without arcmap echoes) is imported with `options`,
+/// as `arcmap import` would. Shared by every command that takes a log
+/// (`inspect`, `process`).
+pub fn read_log(input: &Path, options: &arcmap_ros2::ImportOptions) -> anyhow::Result<LogInput> {
+    use arcmap_core::echolog::{read_echo_set, EchoLogError};
+    let from_stdin = input.as_os_str() == "-";
+    let source = if from_stdin {
+        "standard input".to_string()
+    } else {
+        input.display().to_string()
+    };
+    let context = || {
+        if from_stdin {
+            "cannot read the echo log on standard input".to_string()
+        } else {
+            format!("cannot read '{}'", input.display())
+        }
+    };
+    // Standard input cannot be read twice, so it is held in memory; a file
+    // is opened again for the bag import instead.
+    let stdin_bytes = if from_stdin {
         let stdin = std::io::stdin();
         if stdin.is_terminal() {
             bail!("standard input is a terminal: pipe an echo log in, e.g. from `arcmap simulate --world room1`");
         }
-        let set = arcmap_core::echolog::read_echo_set(std::io::BufReader::new(stdin.lock()))
-            .context("cannot read the echo log on standard input")?;
-        Ok((set, "standard input".to_string()))
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut stdin.lock(), &mut bytes).with_context(context)?;
+        Some(bytes)
     } else {
-        let set = arcmap_core::echolog::read_echo_set_file(input)
-            .with_context(|| format!("cannot read '{}'", input.display()))?;
-        Ok((set, input.display().to_string()))
+        None
+    };
+    let first = match &stdin_bytes {
+        Some(bytes) => read_echo_set(bytes.as_slice()),
+        None => arcmap_core::echolog::read_echo_set_file(input),
+    };
+    match first {
+        Ok(set) => Ok(LogInput {
+            set,
+            source,
+            from_bag: false,
+        }),
+        // Not an arcmap log but well-formed MCAP: perhaps a ROS 2 bag.
+        Err(EchoLogError::NotAnEchoLog(why)) => {
+            let imported = match &stdin_bytes {
+                Some(bytes) => arcmap_ros2::import(bytes.as_slice(), &source, options),
+                None => arcmap_ros2::import_file(input, options),
+            };
+            match imported {
+                Ok(import) => {
+                    eprintln!("arcmap: imported {}: {}", import.provenance, import.counts);
+                    Ok(LogInput {
+                        set: import.set,
+                        source,
+                        from_bag: true,
+                    })
+                }
+                // An arcmap log missing a part: the log reader's error
+                // says which.
+                Err(arcmap_ros2::ImportError::AlreadyEchoLog(_)) => {
+                    Err(EchoLogError::NotAnEchoLog(why)).with_context(context)
+                }
+                Err(e) => Err(e).with_context(context),
+            }
+        }
+        Err(e) => Err(e).with_context(context),
     }
 }
 
 /// Runs `arcmap inspect`.
 pub fn run(args: InspectArgs) -> anyhow::Result<()> {
-    let (set, source) = read_log(&args.input)?;
+    let LogInput { set, source, .. } =
+        read_log(&args.input, &arcmap_ros2::ImportOptions::default())?;
     let summary = summarise(&set);
     let text = if args.json {
         let mut j = serde_json::to_string_pretty(&summary).context("cannot format the summary")?;

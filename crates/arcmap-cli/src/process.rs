@@ -34,8 +34,8 @@ pub struct ProcessArgs {
     /// allowed, e.g. `vt,dm`).
     #[arg(short, long, default_value = "all")]
     pub method: String,
-    /// The echo log (MCAP) to read; `-` for stdin. Default: stdin when it is
-    /// not a terminal.
+    /// The echo log (MCAP) or ROS 2 bag to read; `-` for stdin. Default:
+    /// stdin when it is not a terminal.
     #[arg(short, long, value_name = "FILE", conflicts_with = "votes")]
     pub input: Option<PathBuf>,
     /// A vote grid as a grayscale PNG (8 or 16 bit, pixel = votes, row 0 on
@@ -77,12 +77,24 @@ pub struct ProcessArgs {
     /// Cell size, metres (thesis: 0.01).
     #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION)]
     pub resolution: f64,
+    /// ROS 2 bag input: a sensor_msgs/msg/Range topic to read (repeat for
+    /// more). Default: every Range topic.
+    #[arg(long = "range-topic", value_name = "TOPIC")]
+    pub range_topics: Vec<String>,
+    /// ROS 2 bag input: the frame the echoes are placed in. Default: odom if
+    /// TF names it, else map.
+    #[arg(long, value_name = "FRAME")]
+    pub fixed_frame: Option<String>,
 }
 
 /// Where the data came from.
 enum Input {
-    /// An echo log.
-    Log { set: Box<EchoSet>, name: String },
+    /// An echo log, or a ROS 2 bag imported on the way in.
+    Log {
+        set: Box<EchoSet>,
+        name: String,
+        from_bag: bool,
+    },
     /// A vote-grid picture.
     Votes { votes: VoteGrid, name: String },
 }
@@ -131,10 +143,15 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
         _ => Path::new("-"),
     };
     // The report names the input as given: `-` for standard input.
-    let (set, _) = crate::inspect::read_log(path)?;
+    let options = arcmap_ros2::ImportOptions {
+        range_topics: args.range_topics.clone(),
+        fixed_frame: args.fixed_frame.clone(),
+    };
+    let log = crate::inspect::read_log(path, &options)?;
     Ok(Input::Log {
-        set: Box::new(set),
+        set: Box::new(log.set),
         name: path.display().to_string(),
+        from_bag: log.from_bag,
     })
 }
 
@@ -258,7 +275,8 @@ pub struct MethodReport {
     pub method: &'static str,
     /// Its parameters.
     pub params: serde_json::Value,
-    /// Its measures, when the world is known.
+    /// Its measures, when the world is known (absent for a picture or a
+    /// log without a world, such as an imported ROS 2 bag).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub measures: Option<Measures>,
     /// Processing time, milliseconds (the timed stage only).
@@ -274,7 +292,7 @@ pub struct Report {
     pub schema_version: u32,
     /// The arcmap version that wrote the report.
     pub arcmap_version: &'static str,
-    /// `echo_log` or `votes_png`.
+    /// `echo_log`, `ros2_bag` or `votes_png`.
     pub input_kind: &'static str,
     /// The input file (`-` for stdin).
     pub input: String,
@@ -316,8 +334,14 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     crate::output::check_out_dir(&args.out)?;
     let input = read_input(&args)?;
 
+    let mut input_kind = "votes_png";
     let (prepared, params, set) = match input {
-        Input::Log { set, name } => {
+        Input::Log {
+            set,
+            name,
+            from_bag,
+        } => {
+            input_kind = if from_bag { "ros2_bag" } else { "echo_log" };
             let spec = GridSpec::around(
                 &set.scenario.world.bounds,
                 args.grid_padding,
@@ -371,15 +395,16 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         outcomes.push(process::run(m, &prepared, &params).with_context(|| format!("{m} failed"))?);
     }
 
-    let world = set.as_ref().map(|(s, _)| &s.scenario.world);
+    // A log without a world (an imported bag) has nothing to score against:
+    // no measures and no overlays, rather than 0 % of nothing.
+    let world = set
+        .as_ref()
+        .map(|(s, _)| &s.scenario.world)
+        .filter(|w| has_truth(w));
     let mut report = Report {
         schema_version: REPORT_SCHEMA_VERSION,
         arcmap_version: arcmap_core::VERSION,
-        input_kind: if set.is_some() {
-            "echo_log"
-        } else {
-            "votes_png"
-        },
+        input_kind,
         input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
             args.votes
                 .as_ref()
@@ -434,6 +459,14 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
     json.push(b'\n');
     out.commit(&json)
+}
+
+/// Whether `world` holds anything to score a map against (an imported ROS 2
+/// bag's world is empty: only its bounds are known).
+pub fn has_truth(world: &arcmap_core::World) -> bool {
+    !(world.segments.is_empty()
+        && world.solids.is_empty()
+        && matches!(world.scoring, arcmap_core::world::Scoring::None))
 }
 
 fn grid_centre(spec: &GridSpec) -> Point2 {

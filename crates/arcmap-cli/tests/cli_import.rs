@@ -240,3 +240,113 @@ fn a_robot_standing_still_in_a_corridor_gets_both_walls_at_their_distance() {
         }
     }
 }
+
+#[test]
+fn process_and_inspect_take_a_bag_directly_and_report_no_truth_measures() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = bag(dir.path(), "robot");
+    let log = dir.path().join("echoes.mcap");
+    assert!(arcmap(&["import", s(&bag), "-o", s(&log)]).status.success());
+
+    // inspect BAG says what `arcmap import BAG` then `inspect LOG` says.
+    let direct = arcmap(&["inspect", s(&bag), "--json"]);
+    let err = String::from_utf8_lossy(&direct.stderr);
+    assert!(direct.status.success(), "{err}");
+    assert!(err.starts_with("arcmap: imported ros2 bag "), "{err}");
+    let via_log = arcmap(&["inspect", s(&log), "--json"]);
+    assert_eq!(direct.stdout, via_log.stdout);
+
+    // process -i BAG draws the same maps as process -i LOG, on the grid
+    // around the sensors and their ranges, with the padding and resolution
+    // asked for; the report has no measures (there is no truth).
+    let run = |input: &Path, out: &Path| {
+        let o = arcmap(&[
+            "process",
+            "-i",
+            s(input),
+            "--method",
+            "vt,dm,bu",
+            "--grid-padding",
+            "0.5",
+            "--resolution",
+            "0.02",
+            "--out",
+            s(out),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        report
+    };
+    let from_bag = run(&bag, &dir.path().join("from-bag"));
+    let from_log = run(&log, &dir.path().join("from-log"));
+    assert_eq!(from_bag["input_kind"], "ros2_bag");
+    assert_eq!(from_log["input_kind"], "echo_log");
+    assert_eq!(from_bag["grid"], from_log["grid"]);
+    assert_eq!(from_bag["grid"]["resolution"], 0.02);
+    let set = arcmap_core::echolog::read_echo_set_file(&log).unwrap();
+    let b = set.scenario.world.bounds;
+    let origin = &from_bag["grid"]["origin"];
+    assert!((origin[0].as_f64().unwrap() - (b.min.x - 0.5)).abs() < 1e-9);
+    assert!((origin[1].as_f64().unwrap() - (b.min.y - 0.5)).abs() < 1e-9);
+    for report in [&from_bag, &from_log] {
+        for m in report["methods"].as_array().unwrap() {
+            assert!(m.get("measures").is_none(), "{m}");
+            let cells = m["occupied_cells"].as_u64().unwrap();
+            assert!(m["method"] == "vt" || cells > 0, "{m}");
+        }
+    }
+    for f in ["vt.png", "dm.png", "bu.png", "votes.png"] {
+        assert_eq!(
+            std::fs::read(dir.path().join("from-bag").join(f)).unwrap(),
+            std::fs::read(dir.path().join("from-log").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert!(!dir.path().join("from-bag/vt-overlay.png").exists());
+
+    // The import options of process: one topic only.
+    let right = dir.path().join("right");
+    let o = arcmap(&[
+        "process",
+        "-i",
+        s(&bag),
+        "--method",
+        "vt",
+        "--range-topic",
+        "/sonar/right",
+        "--out",
+        s(&right),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(right.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["scenario"]["echoes"], 18);
+
+    // An MCAP with neither: what it holds, not "corrupt".
+    let other = dir.path().join("other.mcap");
+    {
+        let f = std::fs::File::create(&other).unwrap();
+        let mut w = mcap::WriteOptions::new().profile("ros2").create(f).unwrap();
+        let schema = w
+            .add_schema("sensor_msgs/msg/Image", "ros2msg", b"")
+            .unwrap();
+        w.add_channel(schema, "/camera", "cdr", &Default::default())
+            .unwrap();
+        w.finish().unwrap();
+    }
+    let o = arcmap(&[
+        "process",
+        "-i",
+        s(&other),
+        "--out",
+        s(&dir.path().join("x")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("no sensor_msgs/Range or arcmap echoes: topics are /camera"),
+        "{err}"
+    );
+}

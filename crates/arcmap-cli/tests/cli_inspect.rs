@@ -2,7 +2,7 @@
 //! simulator): the summary's numbers, `--json`, standard input, and one
 //! clear error line with exit code 1 for every kind of bad input.
 
-use arcmap_core::echolog::{write_echo_set_file, ECHO_TOPIC};
+use arcmap_core::echolog::write_echo_set_file;
 use arcmap_core::geometry::{Aabb, Segment};
 use arcmap_core::world::{Scoring, World};
 use arcmap_core::{Echo, EchoSet, Firing, PairPose, PlannerKind, Point2, Scenario, SensorParams};
@@ -261,6 +261,9 @@ fn inspect_of_an_mcap_without_echoes_says_so() {
         w.finish().unwrap();
     }
     let out = arcmap().arg("inspect").arg(&p).output().unwrap();
-    assert_one_error_line(&out, "an MCAP without arcmap echoes");
-    assert!(String::from_utf8_lossy(&out.stderr).contains(ECHO_TOPIC));
+    // Neither an echo log nor a bag: what the file holds (issue 9).
+    assert_one_error_line(
+        &out,
+        "no sensor_msgs/Range or arcmap echoes: topics are /imu (no schema, json)",
+    );
 }
