@@ -65,7 +65,8 @@ enum Command {
     /// Summarise an echo log.
     Inspect(inspect::InspectArgs),
     /// Process an echo log (or a vote-grid PNG) into maps and a JSON report.
-    Process(process::ProcessArgs),
+    // Boxed: its many flags make it far larger than the other variants.
+    Process(Box<process::ProcessArgs>),
     /// Run the thesis's experiments and print its tables beside arcmap's.
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -88,7 +89,7 @@ fn main() {
         Command::Simulate(args) => simulate::run(args),
         Command::Import(args) => import::run(args),
         Command::Inspect(args) => inspect::run(args),
-        Command::Process(args) => process::run(args),
+        Command::Process(args) => process::run(*args),
         Command::Reproduce(args) => reproduce::run(args),
     };
     if let Err(err) = result {

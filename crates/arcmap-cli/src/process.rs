@@ -77,6 +77,15 @@ pub struct ProcessArgs {
     /// Cell size, metres (thesis: 0.01).
     #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION)]
     pub resolution: f64,
+    /// Also write each map as a Nav2 map_server pair, `<method>.yaml` +
+    /// `<method>.pgm`, into this folder (replaced whole, as --out).
+    #[arg(long, value_name = "DIR")]
+    pub nav2: Option<PathBuf>,
+    /// Also write the maps as nav_msgs/msg/OccupancyGrid on
+    /// /arcmap/<method>/map, and the vote grid (scaled to 0..100) on
+    /// /arcmap/votes, into this MCAP file (CDR, ros2msg schemas).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
     /// ROS 2 bag input: a sensor_msgs/msg/Range topic to read (repeat for
     /// more). Default: every Range topic.
     #[arg(long = "range-topic", value_name = "TOPIC")]
@@ -332,6 +341,12 @@ pub fn method_report(
 pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut methods = parse_methods(&args.method)?;
     crate::output::check_out_dir(&args.out)?;
+    if let Some(dir) = &args.nav2 {
+        crate::output::check_out_dir(dir)?;
+    }
+    if let Some(file) = &args.mcap {
+        crate::output::check_output_path(file)?;
+    }
     let input = read_input(&args)?;
 
     let mut input_kind = "votes_png";
@@ -458,7 +473,76 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     report.files = out.manifest();
     let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
     json.push(b'\n');
-    out.commit(&json)
+    // Every output is encoded before the first is committed, so that an
+    // encoding error leaves none of them replaced.
+    let nav2 = match &args.nav2 {
+        Some(dir) => Some((dir, nav2_set(dir, &outcomes)?)),
+        None => None,
+    };
+    let bag = match &args.mcap {
+        Some(file) => Some((file, maps_bag(&prepared.votes, &outcomes)?)),
+        None => None,
+    };
+    out.commit(&json)?;
+    if let Some((dir, (set, manifest))) = nav2 {
+        set.commit(&manifest)
+            .with_context(|| format!("cannot write the Nav2 maps to '{}'", dir.display()))?;
+    }
+    if let Some((file, bytes)) = bag {
+        crate::output::write_bytes_atomically(file, &bytes)?;
+    }
+    Ok(())
+}
+
+/// The frame the maps of `--mcap` are given in: arcmap's world frame. An
+/// imported bag's echoes lie in its fixed frame (`odom` by default), so a
+/// viewer then needs `map` = that frame (documented in docs/ros2.md).
+const MAP_FRAME: &str = "map";
+
+/// The Nav2 folder: `<method>.yaml` + `<method>.pgm` per map, written into
+/// a set whose `report.json` is only the list of its files.
+fn nav2_set(dir: &Path, outcomes: &[Outcome]) -> anyhow::Result<(OutputSet, Vec<u8>)> {
+    let mut set = OutputSet::begin(dir)?;
+    for o in outcomes {
+        let image = format!("{}.pgm", o.method);
+        let map = arcmap_ros2::export::nav2_map(&o.map, &image);
+        set.add(&image, &map.pgm)?;
+        set.add(&format!("{}.yaml", o.method), map.yaml.as_bytes())?;
+    }
+    let mut json = serde_json::to_vec_pretty(&serde_json::json!({ "files": set.manifest() }))
+        .context("cannot encode the Nav2 manifest")?;
+    json.push(b'\n');
+    Ok((set, json))
+}
+
+/// The `--mcap` file: each map on `/arcmap/<method>/map`, the vote grid on
+/// `/arcmap/votes`, all stamped 0 (a map of the whole log, not of a time).
+fn maps_bag(votes: &VoteGrid, outcomes: &[Outcome]) -> anyhow::Result<Vec<u8>> {
+    use arcmap_ros2::export::{map_cells, vote_cells, write_grid, BagWriter, GridMessage};
+    let mut bag = BagWriter::new(true)?;
+    write_grid(
+        &mut bag,
+        "/arcmap/votes",
+        &GridMessage {
+            frame_id: MAP_FRAME,
+            stamp_ns: 0,
+            spec: votes.spec,
+            cells: vote_cells(votes),
+        },
+    )?;
+    for o in outcomes {
+        write_grid(
+            &mut bag,
+            &format!("/arcmap/{}/map", o.method),
+            &GridMessage {
+                frame_id: MAP_FRAME,
+                stamp_ns: 0,
+                spec: o.map.spec(),
+                cells: map_cells(&o.map),
+            },
+        )?;
+    }
+    Ok(bag.finish()?)
 }
 
 /// Whether `world` holds anything to score a map against (an imported ROS 2

@@ -25,6 +25,9 @@
 //! echoes; each is counted in [`ImportCounts`]. The rules are in
 //! `docs/ros2.md`.
 //!
+//! Maps go out as `nav_msgs/msg/OccupancyGrid` and Nav2 YAML + PGM, and
+//! readings as Range + TF bags ([`export`]).
+//!
 //! CDR is read by a small hand-written reader ([`cdr`]) for these three
 //! fixed messages; it checks every length before it allocates.
 //!
@@ -43,6 +46,7 @@
 #![warn(missing_docs)]
 
 pub mod cdr;
+pub mod export;
 pub mod import;
 pub mod msgs;
 pub mod tf;

@@ -1,0 +1,258 @@
+//! End-to-end tests of arcmap's ROS 2 outputs, read back by third-party
+//! code: `process --mcap` decoded with the Python `mcap-ros2-support`
+//! decoder (tests/python/read_ros2_maps.py), `process --nav2` parsed here
+//! (PGM header and pixels, YAML keys) and compared with the PNG maps.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_arcmap");
+const READER: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../tests/python/read_ros2_maps.py"
+);
+const INSTALL: &str = "python3 -m pip install -r tests/requirements.txt";
+
+fn arcmap(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run arcmap")
+}
+
+fn ok(out: Output) -> Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
+
+/// The messages of a ROS 2 MCAP file as the Python decoder reads them.
+fn decode(file: &Path) -> Vec<serde_json::Value> {
+    let out = Command::new("python3")
+        .arg(READER)
+        .arg(file)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run python3 ({e}): this test needs `{INSTALL}`"));
+    assert!(
+        out.status.success(),
+        "read_ros2_maps.py failed (this test needs `{INSTALL}`):\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// A PNG's pixels, grid order (row 0 at the bottom), as u16.
+fn png_cells(path: &Path) -> (usize, usize, Vec<u16>) {
+    let img = image::open(path).unwrap().into_luma16();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let raw = img.into_raw();
+    let mut cells = Vec::with_capacity(w * h);
+    for row in (0..h).rev() {
+        cells.extend_from_slice(&raw[row * w..(row + 1) * w]);
+    }
+    (w, h, cells)
+}
+
+/// An 8-bit PNG's pixels, grid order.
+fn png8_cells(path: &Path) -> Vec<u8> {
+    let (_, _, c) = png_cells(path);
+    // luma16 of an 8-bit picture is v * 257.
+    c.into_iter().map(|v| (v / 257) as u8).collect()
+}
+
+/// A binary PGM (P5, maxval 255): width, height, pixels in grid order.
+fn pgm_cells(bytes: &[u8]) -> (usize, usize, Vec<u8>) {
+    let text_end = {
+        // Three header fields after the magic, each followed by one blank.
+        let mut fields = 0;
+        let mut i = 2;
+        let mut in_field = false;
+        while fields < 3 {
+            let c = bytes[i];
+            if c.is_ascii_whitespace() {
+                if in_field {
+                    fields += 1;
+                }
+                in_field = false;
+            } else {
+                in_field = true;
+            }
+            i += 1;
+        }
+        i
+    };
+    assert_eq!(&bytes[..2], b"P5");
+    let header = std::str::from_utf8(&bytes[2..text_end]).unwrap();
+    let f: Vec<usize> = header
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    assert_eq!(f[2], 255);
+    let (w, h) = (f[0], f[1]);
+    let body = &bytes[text_end..];
+    assert_eq!(body.len(), w * h);
+    let mut cells = Vec::with_capacity(w * h);
+    for row in (0..h).rev() {
+        cells.extend_from_slice(&body[row * w..(row + 1) * w]);
+    }
+    (w, h, cells)
+}
+
+fn yaml_field<'a>(yaml: &'a str, key: &str) -> &'a str {
+    yaml.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key}: ")))
+        .unwrap_or_else(|| panic!("no {key} in {yaml}"))
+}
+
+fn simulate_room1(dir: &Path) -> PathBuf {
+    let log = dir.join("room1.mcap");
+    ok(arcmap(&["simulate", "--world", "room1", "-o", s(&log)]));
+    log
+}
+
+#[test]
+fn occupancy_grids_and_nav2_maps_hold_the_maps_cell_for_cell() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = simulate_room1(dir.path());
+    let (out, nav2, bag) = (
+        dir.path().join("maps"),
+        dir.path().join("nav2"),
+        dir.path().join("maps.mcap"),
+    );
+    ok(arcmap(&[
+        "process",
+        "-i",
+        s(&log),
+        "--method",
+        "vt,dm,bu",
+        "--resolution",
+        "0.02",
+        "--grid-padding",
+        "0.5",
+        "--out",
+        s(&out),
+        "--nav2",
+        s(&nav2),
+        "--mcap",
+        s(&bag),
+    ]));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let grid = &report["grid"];
+    let (ox, oy) = (
+        grid["origin"][0].as_f64().unwrap(),
+        grid["origin"][1].as_f64().unwrap(),
+    );
+    let (w, h) = (
+        grid["width"].as_u64().unwrap() as usize,
+        grid["height"].as_u64().unwrap() as usize,
+    );
+
+    let msgs = decode(&bag);
+    let topics: Vec<&str> = msgs.iter().map(|m| m["topic"].as_str().unwrap()).collect();
+    assert_eq!(
+        topics,
+        [
+            "/arcmap/votes",
+            "/arcmap/vt/map",
+            "/arcmap/dm/map",
+            "/arcmap/bu/map"
+        ]
+    );
+    for m in &msgs {
+        assert_eq!(m["schema"], "nav_msgs/msg/OccupancyGrid");
+        assert_eq!(m["frame_id"], "map");
+        assert_eq!(m["width"].as_u64().unwrap() as usize, w);
+        assert_eq!(m["height"].as_u64().unwrap() as usize, h);
+        assert!((m["resolution"].as_f64().unwrap() - 0.02).abs() < 1e-7);
+        let o: Vec<f64> = m["origin"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(o, [ox, oy, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+    let data = |i: usize| -> Vec<i64> {
+        msgs[i]["data"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_i64().unwrap())
+            .collect()
+    };
+
+    // The vote grid, scaled: round(100 v / max).
+    let (_, _, votes) = png_cells(&out.join("votes.png"));
+    let max = f64::from(*votes.iter().max().unwrap());
+    assert!(max > 0.0);
+    let want: Vec<i64> = votes
+        .iter()
+        .map(|&v| (100.0 * f64::from(v) / max).round() as i64)
+        .collect();
+    assert_eq!(data(0), want);
+
+    // Binary maps: 100 where the PNG is black, 0 elsewhere; the PGM 0 / 254.
+    for (i, method) in [(1, "vt"), (2, "dm")] {
+        let png = png8_cells(&out.join(format!("{method}.png")));
+        let occupied: Vec<bool> = png.iter().map(|&g| g == 0).collect();
+        assert!(occupied.iter().filter(|&&o| o).count() > 100, "{method}");
+        let grid: Vec<bool> = data(i).iter().map(|&v| v == 100).collect();
+        assert!(data(i).iter().all(|&v| v == 0 || v == 100), "{method}");
+        assert_eq!(grid, occupied, "{method}");
+
+        let (pw, ph, pgm) = pgm_cells(&std::fs::read(nav2.join(format!("{method}.pgm"))).unwrap());
+        assert_eq!((pw, ph), (w, h));
+        let from_pgm: Vec<bool> = pgm.iter().map(|&g| g == 0).collect();
+        assert!(pgm.iter().all(|&g| g == 0 || g == 254), "{method}");
+        assert_eq!(from_pgm, occupied, "{method}");
+        let yaml = std::fs::read_to_string(nav2.join(format!("{method}.yaml"))).unwrap();
+        assert_eq!(yaml_field(&yaml, "image"), format!("{method}.pgm"));
+        assert_eq!(yaml_field(&yaml, "mode"), "trinary");
+        assert_eq!(yaml_field(&yaml, "resolution"), "0.02");
+        assert_eq!(yaml_field(&yaml, "origin"), format!("[{ox}, {oy}, 0.0]"));
+        assert_eq!(yaml_field(&yaml, "negate"), "0");
+        assert_eq!(yaml_field(&yaml, "occupied_thresh"), "0.65");
+        assert_eq!(yaml_field(&yaml, "free_thresh"), "0.25");
+    }
+
+    // BU: the PNG's grey g is 255 - round(255 p); the grid's round(100 p)
+    // agrees within one; the PGM's grey is the PNG's, in scale mode.
+    let png = png8_cells(&out.join("bu.png"));
+    let bu = data(3);
+    assert!(bu.iter().any(|&v| v > 0 && v < 100), "BU has greys");
+    for (g, v) in png.iter().zip(&bu) {
+        let p = f64::from(255 - g) / 255.0;
+        assert!(((100.0 * p).round() as i64 - v).abs() <= 1, "{g} {v}");
+    }
+    let (_, _, pgm) = pgm_cells(&std::fs::read(nav2.join("bu.pgm")).unwrap());
+    assert_eq!(pgm, png);
+    let yaml = std::fs::read_to_string(nav2.join("bu.yaml")).unwrap();
+    assert_eq!(yaml_field(&yaml, "mode"), "scale");
+
+    // The Nav2 folder is a whole set: its report.json lists its files.
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(nav2.join("report.json")).unwrap()).unwrap();
+    let names: Vec<&str> = manifest["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        ["bu.pgm", "bu.yaml", "dm.pgm", "dm.yaml", "vt.pgm", "vt.yaml"]
+    );
+}
