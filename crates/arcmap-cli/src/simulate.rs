@@ -39,6 +39,21 @@ pub struct SimulateArgs {
     /// world's segments) or thesis (the thesis's raster model, `sonarPut5`).
     #[arg(long, value_enum, default_value_t = crate::SensorChoice::Exact)]
     pub sensor: crate::SensorChoice,
+    /// What to write: arcmap (the echo log) or ros2 (a ROS 2 bag of the
+    /// monostatic readings as sensor_msgs/Range with TF, zstd chunks; see
+    /// docs/ros2.md).
+    #[arg(long, value_enum, default_value_t = Format::Arcmap)]
+    pub format: Format,
+}
+
+/// The output format of `arcmap simulate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// The arcmap echo log (every echo, the scenario).
+    Arcmap,
+    /// A ROS 2 bag: the aa and bb readings as sensor_msgs/msg/Range, the
+    /// pair's motion as TF.
+    Ros2,
 }
 
 /// Runs `arcmap simulate`.
@@ -71,10 +86,22 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let sensor = args.sensor.params();
     let set = arcmap_sim::simulate(&world, &planner, &sensor, args.seed)
         .with_context(|| format!("cannot simulate world '{}'", world.name))?;
-    write_target(&target, |w| {
-        arcmap_core::echolog::write_echo_set_stream(&set, w)?;
-        Ok(())
-    })?;
+    match args.format {
+        Format::Arcmap => write_target(&target, |w| {
+            arcmap_core::echolog::write_echo_set_stream(&set, w)?;
+            Ok(())
+        })?,
+        Format::Ros2 => {
+            // zstd, as `ros2 bag record -s mcap` writes by default; the
+            // bag is built whole in memory (a few bytes per reading).
+            let bag = arcmap_ros2::export::simulated_bag(&set, true)
+                .context("cannot write the ROS 2 bag")?;
+            write_target(&target, |w| {
+                w.write_all(&bag)?;
+                Ok(())
+            })?
+        }
+    }
     if announce {
         eprintln!(
             "arcmap: standard output is a terminal, so the log went to {} ({} poses, {} echoes)",

@@ -256,3 +256,79 @@ fn occupancy_grids_and_nav2_maps_hold_the_maps_cell_for_cell() {
         ["bu.pgm", "bu.yaml", "dm.pgm", "dm.yaml", "vt.pgm", "vt.yaml"]
     );
 }
+
+#[test]
+fn a_simulated_bag_imports_back_to_the_monostatic_echoes_and_the_same_dm_map() {
+    use arcmap_core::echolog::{read_echo_set_file, write_echo_set_file};
+    let dir = tempfile::tempdir().unwrap();
+    let native = simulate_room1(dir.path());
+    let bag = dir.path().join("b.mcap");
+    ok(arcmap(&[
+        "simulate",
+        "--world",
+        "room1",
+        "--format",
+        "ros2",
+        "-o",
+        s(&bag),
+    ]));
+    // Third-party view: Range on /sonar/a and /sonar/b, TF, all ros2msg/cdr.
+    let msgs = decode(&bag);
+    let ranges = msgs
+        .iter()
+        .filter(|m| m["schema"] == "sensor_msgs/msg/Range")
+        .count();
+    assert!(msgs.iter().any(|m| m["topic"] == "/tf_static"));
+    assert!(msgs.iter().any(|m| m["topic"] == "/tf"));
+
+    let imported_log = dir.path().join("imported.mcap");
+    ok(arcmap(&["import", s(&bag), "-o", s(&imported_log)]));
+    let imported = read_echo_set_file(&imported_log).unwrap();
+    let mut set = read_echo_set_file(&native).unwrap();
+    set.echoes.retain(|e| e.firing.is_monostatic());
+    assert_eq!(imported.echoes.len(), set.echoes.len());
+    assert_eq!(ranges, set.echoes.len());
+    // One by one: the same transducer position and bearing (the pose goes
+    // through TF in f64), the same beam and range to f32 (Range's fields).
+    for (i, (a, b)) in imported.echoes.iter().zip(&set.echoes).enumerate() {
+        assert!(
+            (a.transmitter - b.transmitter).norm() < 1e-9,
+            "echo {i}: {a:?} {b:?}"
+        );
+        let d = (a.bearing - b.bearing).rem_euclid(std::f64::consts::TAU);
+        assert!(d.min(std::f64::consts::TAU - d) < 1e-9, "echo {i}");
+        assert_eq!(a.path_length, f64::from((b.path_length / 2.0) as f32) * 2.0);
+        assert_eq!(
+            a.half_beamwidth,
+            f64::from((2.0 * b.half_beamwidth) as f32) / 2.0
+        );
+    }
+
+    // DM of the bag = DM of the native log's aa/bb echoes on the same grid:
+    // the bag has no world, so the native restriction is given the bag's
+    // bounds (the grid is laid out around them), and its world kept.
+    set.scenario.world.bounds = imported.scenario.world.bounds;
+    let restricted = dir.path().join("restricted.mcap");
+    write_echo_set_file(&set, &restricted).unwrap();
+    let dm = |input: &Path, out: &str| -> PathBuf {
+        let out = dir.path().join(out);
+        ok(arcmap(&[
+            "process",
+            "-i",
+            s(input),
+            "--method",
+            "dm",
+            "--out",
+            s(&out),
+        ]));
+        out
+    };
+    let (from_bag, from_native) = (dm(&bag, "D"), dm(&restricted, "N"));
+    let report = |d: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join("report.json")).unwrap()).unwrap()
+    };
+    assert_eq!(report(&from_bag)["grid"], report(&from_native)["grid"]);
+    let bag_png = png8_cells(&from_bag.join("dm.png"));
+    assert!(bag_png.iter().filter(|&&g| g == 0).count() > 100);
+    assert_eq!(bag_png, png8_cells(&from_native.join("dm.png")));
+}

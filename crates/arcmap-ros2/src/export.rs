@@ -350,6 +350,148 @@ pub fn write_grid(
     )
 }
 
+/// The frames and topics of [`simulated_bag`].
+pub mod sim_names {
+    /// The fixed frame.
+    pub const ODOM: &str = "odom";
+    /// The pair's centre, x along its line of sight.
+    pub const BASE: &str = "base_link";
+    /// Transducer a's frame and Range topic.
+    pub const SONAR_A: (&str, &str) = ("sonar_a", "/sonar/a");
+    /// Transducer b's frame and Range topic.
+    pub const SONAR_B: (&str, &str) = ("sonar_b", "/sonar/b");
+}
+
+/// Seconds to whole nanoseconds (ROS stamps); negative or non-finite
+/// times (never in a simulated log) as 0.
+fn seconds_to_ns(t: f64) -> i64 {
+    if t.is_finite() && t > 0.0 {
+        // Far below i64::MAX for any log: 292 years.
+        (t * 1e9).round() as i64
+    } else {
+        0
+    }
+}
+
+/// A simulated echo set's monostatic readings (aa, bb) as a ROS 2 bag:
+/// `sensor_msgs/msg/Range` on `/sonar/a` (frame `sonar_a`) and `/sonar/b`
+/// (`sonar_b`) at each echo's time, `odom -> base_link` on `/tf` at the
+/// pose of the pair at every such time (and at each pose's own time), and
+/// `base_link -> sonar_a/sonar_b` on `/tf_static` (the transducers
+/// `separation / 2` either side of the centre, both looking along +x).
+/// Readings are stamped exactly at a TF sample, so importing the bag takes
+/// the sampled pose, not an interpolation. Bistatic echoes (ab, ba) have no
+/// Range message and are left out. `min_range` / `max_range` enclose every
+/// reading (the sensor's `r_min`, and the longest reading or the
+/// recording window's range). An echo whose `pair_id` names no pose has
+/// no pose to place it with and is left out.
+pub fn simulated_bag(set: &arcmap_core::EchoSet, zstd: bool) -> Result<Vec<u8>, ExportError> {
+    use arcmap_core::Firing;
+    use sim_names::*;
+    let sensor = &set.scenario.sensor;
+    let (a, b) = arcmap_core::echo::pair_transducers(
+        &arcmap_core::Point2::new(0.0, 0.0),
+        0.0,
+        sensor.separation,
+    );
+    let mono: Vec<&arcmap_core::Echo> = set
+        .echoes
+        .iter()
+        .filter(|e| e.firing.is_monostatic())
+        .collect();
+    let longest = mono.iter().map(|e| e.range()).fold(0.0, f64::max);
+    let window = sensor.speed_of_sound * sensor.record_length / 2.0;
+    let max_range = longest.max(window) as f32;
+    let shortest = mono.iter().map(|e| e.range()).fold(sensor.r_min, f64::min);
+    let min_range = shortest as f32;
+
+    let mut bag = BagWriter::new(zstd)?;
+    let statics = [
+        PlanarTransform {
+            stamp_ns: 0,
+            parent: BASE,
+            child: SONAR_A.0,
+            x: a.x,
+            y: a.y,
+            yaw: 0.0,
+        },
+        PlanarTransform {
+            stamp_ns: 0,
+            parent: BASE,
+            child: SONAR_B.0,
+            x: b.x,
+            y: b.y,
+            yaw: 0.0,
+        },
+    ];
+    bag.write(
+        "/tf_static",
+        "tf2_msgs/msg/TFMessage",
+        TF_MESSAGE_DEFINITION,
+        0,
+        &tf_message_cdr(&statics),
+    )?;
+    // Per pose, the stamps it needs a TF sample at, in time order.
+    let mut by_pose: BTreeMap<u32, Vec<&arcmap_core::Echo>> = BTreeMap::new();
+    for e in &mono {
+        by_pose.entry(e.pair_id).or_default().push(e);
+    }
+    let mut last_tf: Option<i64> = None;
+    for pose in &set.scenario.poses {
+        let readings = by_pose.remove(&pose.id).unwrap_or_default();
+        let mut stamps = vec![seconds_to_ns(pose.time)];
+        stamps.extend(readings.iter().map(|e| seconds_to_ns(e.time)));
+        stamps.sort_unstable();
+        stamps.dedup();
+        for ns in stamps {
+            // A stamp not after the last sample would give TF a second,
+            // conflicting sample at one time.
+            if last_tf.is_some_and(|l| ns <= l) {
+                continue;
+            }
+            last_tf = Some(ns);
+            let tf = PlanarTransform {
+                stamp_ns: ns,
+                parent: ODOM,
+                child: BASE,
+                x: pose.position.x,
+                y: pose.position.y,
+                yaw: pose.bearing,
+            };
+            bag.write(
+                "/tf",
+                "tf2_msgs/msg/TFMessage",
+                TF_MESSAGE_DEFINITION,
+                u64::try_from(ns).unwrap_or(0),
+                &tf_message_cdr(&[tf]),
+            )?;
+        }
+        for e in readings {
+            let (frame, topic) = match e.firing {
+                Firing::Aa => SONAR_A,
+                _ => SONAR_B,
+            };
+            let ns = seconds_to_ns(e.time);
+            let msg = RangeMessage {
+                stamp_ns: ns,
+                frame_id: frame,
+                field_of_view: (2.0 * e.half_beamwidth) as f32,
+                min_range,
+                max_range,
+                range: e.range() as f32,
+            };
+            bag.write(
+                topic,
+                "sensor_msgs/msg/Range",
+                RANGE_DEFINITION,
+                u64::try_from(ns).unwrap_or(0),
+                &range_cdr(&msg),
+            )?;
+        }
+    }
+    bag.finish()
+}
+
 /// A Nav2 `map_server` map: the PGM picture and its YAML.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nav2Map {
