@@ -141,8 +141,9 @@ pub struct LogInput {
     pub set: EchoSet,
     /// A name for the source ("standard input" or the path).
     pub source: String,
-    /// Whether the input was a ROS 2 bag, imported on the way in.
-    pub from_bag: bool,
+    /// For a ROS 2 bag, imported on the way in: its fixed frame, the frame
+    /// the echoes (and so the maps) are in.
+    pub bag_frame: Option<String>,
 }
 
 /// Reads the echo log named on the command line: a file, or standard input
@@ -186,7 +187,7 @@ pub fn read_log(input: &Path, options: &arcmap_ros2::ImportOptions) -> anyhow::R
         Ok(set) => Ok(LogInput {
             set,
             source,
-            from_bag: false,
+            bag_frame: None,
         }),
         // Not an arcmap log but well-formed MCAP: perhaps a ROS 2 bag.
         Err(EchoLogError::NotAnEchoLog(why)) => {
@@ -200,7 +201,7 @@ pub fn read_log(input: &Path, options: &arcmap_ros2::ImportOptions) -> anyhow::R
                     Ok(LogInput {
                         set: import.set,
                         source,
-                        from_bag: true,
+                        bag_frame: Some(import.provenance.fixed_frame),
                     })
                 }
                 // An arcmap log missing a part: the log reader's error

@@ -102,7 +102,7 @@ enum Input {
     Log {
         set: Box<EchoSet>,
         name: String,
-        from_bag: bool,
+        bag_frame: Option<String>,
     },
     /// A vote-grid picture.
     Votes { votes: VoteGrid, name: String },
@@ -160,7 +160,7 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
     Ok(Input::Log {
         set: Box::new(log.set),
         name: path.display().to_string(),
-        from_bag: log.from_bag,
+        bag_frame: log.bag_frame,
     })
 }
 
@@ -350,13 +350,21 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let input = read_input(&args)?;
 
     let mut input_kind = "votes_png";
+    let mut map_frame = MAP_FRAME.to_string();
     let (prepared, params, set) = match input {
         Input::Log {
             set,
             name,
-            from_bag,
+            bag_frame,
         } => {
-            input_kind = if from_bag { "ros2_bag" } else { "echo_log" };
+            input_kind = if bag_frame.is_some() {
+                "ros2_bag"
+            } else {
+                "echo_log"
+            };
+            if let Some(f) = bag_frame {
+                map_frame = f;
+            }
             let spec = GridSpec::around(
                 &set.scenario.world.bounds,
                 args.grid_padding,
@@ -480,7 +488,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         None => None,
     };
     let bag = match &args.mcap {
-        Some(file) => Some((file, maps_bag(&prepared.votes, &outcomes)?)),
+        Some(file) => Some((file, maps_bag(&prepared.votes, &outcomes, &map_frame)?)),
         None => None,
     };
     out.commit(&json)?;
@@ -494,9 +502,9 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The frame the maps of `--mcap` are given in: arcmap's world frame. An
-/// imported bag's echoes lie in its fixed frame (`odom` by default), so a
-/// viewer then needs `map` = that frame (documented in docs/ros2.md).
+/// The frame the maps of `--mcap` are given in for an echo log: arcmap's
+/// world frame. A bag given to `-i` gives its fixed frame instead (`odom`
+/// by default), where its echoes lie.
 const MAP_FRAME: &str = "map";
 
 /// The Nav2 folder: `<method>.yaml` + `<method>.pgm` per map, written into
@@ -517,14 +525,14 @@ fn nav2_set(dir: &Path, outcomes: &[Outcome]) -> anyhow::Result<(OutputSet, Vec<
 
 /// The `--mcap` file: each map on `/arcmap/<method>/map`, the vote grid on
 /// `/arcmap/votes`, all stamped 0 (a map of the whole log, not of a time).
-fn maps_bag(votes: &VoteGrid, outcomes: &[Outcome]) -> anyhow::Result<Vec<u8>> {
+fn maps_bag(votes: &VoteGrid, outcomes: &[Outcome], frame_id: &str) -> anyhow::Result<Vec<u8>> {
     use arcmap_ros2::export::{map_cells, vote_cells, write_grid, BagWriter, GridMessage};
     let mut bag = BagWriter::new(true)?;
     write_grid(
         &mut bag,
         "/arcmap/votes",
         &GridMessage {
-            frame_id: MAP_FRAME,
+            frame_id,
             stamp_ns: 0,
             spec: votes.spec,
             cells: vote_cells(votes),
@@ -535,7 +543,7 @@ fn maps_bag(votes: &VoteGrid, outcomes: &[Outcome]) -> anyhow::Result<Vec<u8>> {
             &mut bag,
             &format!("/arcmap/{}/map", o.method),
             &GridMessage {
-                frame_id: MAP_FRAME,
+                frame_id,
                 stamp_ns: 0,
                 spec: o.map.spec(),
                 cells: map_cells(&o.map),

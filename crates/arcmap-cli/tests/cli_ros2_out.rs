@@ -331,4 +331,19 @@ fn a_simulated_bag_imports_back_to_the_monostatic_echoes_and_the_same_dm_map() {
     let bag_png = png8_cells(&from_bag.join("dm.png"));
     assert!(bag_png.iter().filter(|&&g| g == 0).count() > 100);
     assert_eq!(bag_png, png8_cells(&from_native.join("dm.png")));
+
+    // The bag on standard input, too; its maps are in its fixed frame.
+    let (piped, maps) = (dir.path().join("P"), dir.path().join("maps.mcap"));
+    let out = Command::new(BIN)
+        .args(["process", "-i", "-", "--method", "dm", "--out", s(&piped)])
+        .args(["--mcap", s(&maps)])
+        .stdin(std::fs::File::open(&bag).unwrap())
+        .output()
+        .unwrap();
+    ok(out);
+    assert_eq!(report(&piped)["input_kind"], "ros2_bag");
+    assert_eq!(png8_cells(&piped.join("dm.png")), bag_png);
+    let grids = decode(&maps);
+    assert_eq!(grids.len(), 2);
+    assert!(grids.iter().all(|g| g["frame_id"] == "odom"));
 }
