@@ -383,3 +383,57 @@ fn reproduce_killed_at_its_steps_leaves_the_old_set_or_the_new_one() {
     };
     assert_eq!(seen, expected);
 }
+
+/// `process --nav2 DIR --mcap FILE` killed at every step: each of the two
+/// ROS outputs is the old one or the whole new one, whatever the others.
+#[test]
+fn process_with_ros_outputs_killed_at_every_step_leaves_each_old_or_whole() {
+    let inputs = tempfile::tempdir().unwrap();
+    let logs = room1_logs(inputs.path());
+    let args = |v: usize, out: &Path, nav2: &Path, mcap: &Path| {
+        strings(&[
+            "process",
+            "-m",
+            ["vt", "dm"][v],
+            "-i",
+            &path_str(&logs[v]),
+            "--out",
+            &path_str(out),
+            "--nav2",
+            &path_str(nav2),
+            "--mcap",
+            &path_str(mcap),
+        ])
+    };
+    let reference = [0, 1].map(|v| {
+        let d = inputs.path().join(format!("reference{v}"));
+        std::fs::create_dir(&d).unwrap();
+        let (nav2, mcap) = (d.join("nav2"), d.join("maps.mcap"));
+        run(&args(v, &d.join("out"), &nav2, &mcap));
+        let nav2 = snapshot(&nav2).unwrap();
+        assert!(is_whole_set(&nav2));
+        (nav2, snapshot(&mcap).unwrap())
+    });
+    for watch_nav2 in [true, false] {
+        let dir = tempfile::tempdir().unwrap();
+        let (out, nav2, mcap) = (
+            dir.path().join("out"),
+            dir.path().join("nav2"),
+            dir.path().join("maps.mcap"),
+        );
+        let variants = [0, 1].map(|v| args(v, &out, &nav2, &mcap));
+        let target = if watch_nav2 { &nav2 } else { &mcap };
+        let seen = kill_at_steps(target, &variants, &[1], |v, files| {
+            let want = if watch_nav2 {
+                &reference[v].0
+            } else {
+                &reference[v].1
+            };
+            files == want
+        });
+        // Killed before its turn and after it: the old output kept, and
+        // the whole new one.
+        assert!(seen.kills > 10, "{seen:?}");
+        assert!(seen.old_kept > 1 && seen.new_whole > 1, "{seen:?}");
+    }
+}

@@ -347,3 +347,45 @@ fn a_simulated_bag_imports_back_to_the_monostatic_echoes_and_the_same_dm_map() {
     assert_eq!(grids.len(), 2);
     assert!(grids.iter().all(|g| g["frame_id"] == "odom"));
 }
+
+#[test]
+fn ros_outputs_are_the_same_bytes_run_after_run() {
+    // The mcap crate's summary lists channels in hash order; arcmap leaves
+    // that list out so that its outputs stay deterministic (several
+    // channels, several runs: an order change would show).
+    let dir = tempfile::tempdir().unwrap();
+    let log = simulate_room1(dir.path());
+    let runs: Vec<(Vec<u8>, Vec<u8>)> = (0..4)
+        .map(|i| {
+            let (bag, maps) = (
+                dir.path().join(format!("b{i}.mcap")),
+                dir.path().join(format!("m{i}.mcap")),
+            );
+            ok(arcmap(&[
+                "simulate",
+                "--world",
+                "room1",
+                "--format",
+                "ros2",
+                "-o",
+                s(&bag),
+            ]));
+            let out = dir.path().join(format!("o{i}"));
+            ok(arcmap(&[
+                "process",
+                "-i",
+                s(&log),
+                "-m",
+                "vt,dm,bu",
+                "--resolution",
+                "0.05",
+                "--out",
+                s(&out),
+                "--mcap",
+                s(&maps),
+            ]));
+            (std::fs::read(bag).unwrap(), std::fs::read(maps).unwrap())
+        })
+        .collect();
+    assert!(runs.iter().all(|r| r == &runs[0]));
+}

@@ -273,9 +273,16 @@ impl BagWriter {
     /// record -s mcap` writes by default), else uncompressed chunks.
     pub fn new(zstd: bool) -> Result<BagWriter, ExportError> {
         let compression = zstd.then_some(mcap::Compression::Zstd);
+        // The mcap crate repeats schemas and channels in the summary in
+        // hash-map order, which changes from run to run. Without them (and
+        // so without chunk indexes, which readers use only with the
+        // channels) the file is byte-deterministic; readers then read it
+        // from the start, as any unindexed MCAP. The statistics stay.
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .compression(compression)
+            .emit_summary_records(false)
+            .emit_statistics(true)
             .create(std::io::Cursor::new(Vec::new()))?;
         Ok(BagWriter {
             writer,
