@@ -122,6 +122,19 @@ fn simulate_room1(dir: &Path) -> PathBuf {
     log
 }
 
+/// `arcmap simulate --world room1 --format ros2 -o BAG`.
+fn simulate_room1_bag(bag: &Path) {
+    ok(arcmap(&[
+        "simulate",
+        "--world",
+        "room1",
+        "--format",
+        "ros2",
+        "-o",
+        s(bag),
+    ]));
+}
+
 #[test]
 fn occupancy_grids_and_nav2_maps_hold_the_maps_cell_for_cell() {
     let dir = tempfile::tempdir().unwrap();
@@ -263,15 +276,7 @@ fn a_simulated_bag_imports_back_to_the_monostatic_echoes_and_the_same_dm_map() {
     let dir = tempfile::tempdir().unwrap();
     let native = simulate_room1(dir.path());
     let bag = dir.path().join("b.mcap");
-    ok(arcmap(&[
-        "simulate",
-        "--world",
-        "room1",
-        "--format",
-        "ros2",
-        "-o",
-        s(&bag),
-    ]));
+    simulate_room1_bag(&bag);
     // Third-party view: Range on /sonar/a and /sonar/b, TF, all ros2msg/cdr.
     let msgs = decode(&bag);
     let ranges = msgs
@@ -361,15 +366,7 @@ fn ros_outputs_are_the_same_bytes_run_after_run() {
                 dir.path().join(format!("b{i}.mcap")),
                 dir.path().join(format!("m{i}.mcap")),
             );
-            ok(arcmap(&[
-                "simulate",
-                "--world",
-                "room1",
-                "--format",
-                "ros2",
-                "-o",
-                s(&bag),
-            ]));
+            simulate_room1_bag(&bag);
             let out = dir.path().join(format!("o{i}"));
             ok(arcmap(&[
                 "process",
