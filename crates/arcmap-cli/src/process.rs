@@ -340,12 +340,21 @@ pub fn method_report(
 /// Runs `arcmap process`.
 pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut methods = parse_methods(&args.method)?;
-    crate::output::check_out_dir(&args.out)?;
+    let out_dir = resolved(&crate::output::check_out_dir(&args.out)?);
     if let Some(dir) = &args.nav2 {
-        crate::output::check_out_dir(dir)?;
+        // One set would replace the other: refuse the same folder.
+        if resolved(&crate::output::check_out_dir(dir)?) == out_dir {
+            bail!("--nav2 and --out name the same folder; give each its own");
+        }
     }
     if let Some(file) = &args.mcap {
         crate::output::check_output_path(file)?;
+        // A file inside a set's folder would make it a foreign folder.
+        let parent = resolved(file.parent().unwrap_or(Path::new(".")));
+        let sets = std::iter::once(out_dir.clone()).chain(args.nav2.as_deref().map(resolved));
+        if sets.into_iter().any(|d| parent.starts_with(&d)) {
+            bail!("--mcap must lie outside the --out and --nav2 folders");
+        }
     }
     let input = read_input(&args)?;
 
@@ -506,6 +515,21 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
 /// world frame. A bag given to `-i` gives its fixed frame instead (`odom`
 /// by default), where its echoes lie.
 const MAP_FRAME: &str = "map";
+
+/// `path` with its folder's symbolic links and `..` resolved (the folder
+/// exists: the output checks ran first), to tell whether two outputs
+/// collide.
+fn resolved(path: &Path) -> PathBuf {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let parent = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
+    match path.file_name() {
+        Some(name) => parent.join(name),
+        None => parent,
+    }
+}
 
 /// The Nav2 folder: `<method>.yaml` + `<method>.pgm` per map, written into
 /// a set whose `report.json` is only the list of its files.

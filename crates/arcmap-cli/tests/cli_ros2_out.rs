@@ -386,3 +386,33 @@ fn ros_outputs_are_the_same_bytes_run_after_run() {
         .collect();
     assert!(runs.iter().all(|r| r == &runs[0]));
 }
+
+#[test]
+fn ros_outputs_that_would_overwrite_another_output_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = simulate_room1(dir.path());
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let refused = |extra: &[&str], want: &str| {
+        let mut args = vec!["process", "-i", s(&log), "-m", "vt", "--out", s(&out)];
+        args.extend_from_slice(extra);
+        let o = arcmap(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(want), "want {want:?} in {err}");
+    };
+    let same = dir.path().join("x/../out");
+    std::fs::create_dir(dir.path().join("x")).unwrap();
+    refused(
+        &["--nav2", s(&same)],
+        "--nav2 and --out name the same folder",
+    );
+    let inside = out.join("maps.mcap");
+    refused(
+        &["--mcap", s(&inside)],
+        "--mcap must lie outside the --out and --nav2 folders",
+    );
+    // Nothing was written.
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+}
