@@ -166,53 +166,95 @@ pub fn read_log(input: &Path, options: &arcmap_ros2::ImportOptions) -> anyhow::R
             format!("cannot read '{}'", input.display())
         }
     };
-    // Standard input cannot be read twice, so it is held in memory; a file
-    // is opened again for the bag import instead.
-    let stdin_bytes = if from_stdin {
+    if from_stdin {
         let stdin = std::io::stdin();
         if stdin.is_terminal() {
             bail!("standard input is a terminal: pipe an echo log in, e.g. from `arcmap simulate --world room1`");
         }
-        let mut bytes = Vec::new();
-        std::io::Read::read_to_end(&mut stdin.lock(), &mut bytes).with_context(context)?;
-        Some(bytes)
+        // Standard input cannot be read twice: its bytes are kept for the
+        // bag import, until they show arcmap's echo topic (then it is no
+        // bag, and a long simulated log streams without being held).
+        let mut rec = Recording {
+            inner: stdin.lock(),
+            kept: Some(Vec::new()),
+        };
+        match read_echo_set(&mut rec) {
+            Ok(set) => Ok(LogInput {
+                set,
+                source,
+                bag_frame: None,
+            }),
+            Err(EchoLogError::NotAnEchoLog(why)) => match rec.kept {
+                Some(bytes) => from_bag(
+                    arcmap_ros2::import(bytes.as_slice(), &source, options),
+                    source,
+                    why,
+                )
+                .with_context(context),
+                None => Err(EchoLogError::NotAnEchoLog(why)).with_context(context),
+            },
+            Err(e) => Err(e).with_context(context),
+        }
     } else {
-        None
-    };
-    let first = match &stdin_bytes {
-        Some(bytes) => read_echo_set(bytes.as_slice()),
-        None => arcmap_core::echolog::read_echo_set_file(input),
-    };
-    match first {
-        Ok(set) => Ok(LogInput {
-            set,
-            source,
-            bag_frame: None,
-        }),
-        // Not an arcmap log but well-formed MCAP: perhaps a ROS 2 bag.
-        Err(EchoLogError::NotAnEchoLog(why)) => {
-            let imported = match &stdin_bytes {
-                Some(bytes) => arcmap_ros2::import(bytes.as_slice(), &source, options),
-                None => arcmap_ros2::import_file(input, options),
-            };
-            match imported {
-                Ok(import) => {
-                    eprintln!("arcmap: imported {}: {}", import.provenance, import.counts);
-                    Ok(LogInput {
-                        set: import.set,
-                        source,
-                        bag_frame: Some(import.provenance.fixed_frame),
-                    })
-                }
-                // An arcmap log missing a part: the log reader's error
-                // says which.
-                Err(arcmap_ros2::ImportError::AlreadyEchoLog(_)) => {
-                    Err(EchoLogError::NotAnEchoLog(why)).with_context(context)
-                }
-                Err(e) => Err(e).with_context(context),
+        match arcmap_core::echolog::read_echo_set_file(input) {
+            Ok(set) => Ok(LogInput {
+                set,
+                source,
+                bag_frame: None,
+            }),
+            // Not an arcmap log but well-formed MCAP: perhaps a ROS 2 bag.
+            Err(EchoLogError::NotAnEchoLog(why)) => {
+                from_bag(arcmap_ros2::import_file(input, options), source, why)
+                    .with_context(context)
+            }
+            Err(e) => Err(e).with_context(context),
+        }
+    }
+}
+
+/// The outcome of trying a file that is no arcmap log as a ROS 2 bag; `why`
+/// is the log reader's complaint, used when the file names arcmap's echo
+/// topic after all (an arcmap log missing a part).
+fn from_bag(
+    imported: Result<arcmap_ros2::Import, arcmap_ros2::ImportError>,
+    source: String,
+    why: String,
+) -> anyhow::Result<LogInput> {
+    match imported {
+        Ok(import) => {
+            eprintln!("arcmap: imported {}: {}", import.provenance, import.counts);
+            Ok(LogInput {
+                set: import.set,
+                source,
+                bag_frame: Some(import.provenance.fixed_frame),
+            })
+        }
+        Err(arcmap_ros2::ImportError::AlreadyEchoLog(_)) => {
+            Err(arcmap_core::echolog::EchoLogError::NotAnEchoLog(why).into())
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// A reader that keeps what it reads, until the bytes name arcmap's echo
+/// topic (an uncompressed arcmap log does so in its first kilobytes).
+struct Recording<R> {
+    inner: R,
+    kept: Option<Vec<u8>>,
+}
+
+impl<R: std::io::Read> std::io::Read for Recording<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if let Some(kept) = &mut self.kept {
+            let topic = arcmap_core::echolog::ECHO_TOPIC.as_bytes();
+            let from = kept.len().saturating_sub(topic.len());
+            kept.extend_from_slice(&buf[..n]);
+            if kept[from..].windows(topic.len()).any(|w| w == topic) {
+                self.kept = None;
             }
         }
-        Err(e) => Err(e).with_context(context),
+        Ok(n)
     }
 }
 
@@ -234,4 +276,33 @@ pub fn run(args: InspectArgs) -> anyhow::Result<()> {
         .and_then(|_| out.flush())
         .context("cannot write to standard output")?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Recording;
+    use std::io::Read;
+
+    /// Reads `data` through a [`Recording`] in pieces of `piece` bytes.
+    fn record(data: &[u8], piece: usize) -> Option<Vec<u8>> {
+        let mut rec = Recording {
+            inner: data,
+            kept: Some(Vec::new()),
+        };
+        let mut buf = vec![0; piece];
+        while rec.read(&mut buf).unwrap() > 0 {}
+        rec.kept
+    }
+
+    #[test]
+    fn a_recording_keeps_a_bag_and_lets_an_echo_log_go() {
+        let bag = b"\x89MCAP0\r\n /tf /sonar/a ...".repeat(10);
+        assert_eq!(record(&bag, 7).as_deref(), Some(&bag[..]));
+        let mut log = b"\x89MCAP0\r\n channel /arcmap/echoes json".to_vec();
+        log.extend(std::iter::repeat_n(b'x', 100));
+        // The topic found whole or across two reads.
+        for piece in [1, 3, 7, 16, 1000] {
+            assert_eq!(record(&log, piece), None, "pieces of {piece}");
+        }
+    }
 }
