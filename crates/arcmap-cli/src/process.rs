@@ -34,8 +34,8 @@ pub struct ProcessArgs {
     /// comma-separated list allowed, e.g. `vt,dm`).
     #[arg(short, long, default_value = "all")]
     pub method: String,
-    /// The echo log (MCAP) to read; `-` for stdin. Default: stdin when it is
-    /// not a terminal.
+    /// The echo log (MCAP) or ROS 2 bag to read; `-` for stdin. Default:
+    /// stdin when it is not a terminal.
     #[arg(short, long, value_name = "FILE", conflicts_with = "votes")]
     pub input: Option<PathBuf>,
     /// A vote grid as a grayscale PNG (8 or 16 bit, pixel = votes, row 0 on
@@ -79,12 +79,33 @@ pub struct ProcessArgs {
     /// Cell size, metres (thesis: 0.01).
     #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION)]
     pub resolution: f64,
+    /// Also write each map as a Nav2 map_server pair, `<method>.yaml` +
+    /// `<method>.pgm`, into this folder (replaced whole, as --out).
+    #[arg(long, value_name = "DIR")]
+    pub nav2: Option<PathBuf>,
+    /// Also write the maps as nav_msgs/msg/OccupancyGrid on
+    /// /arcmap/<method>/map, and the vote grid (scaled to 0..100) on
+    /// /arcmap/votes, into this MCAP file (CDR, ros2msg schemas).
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
+    /// ROS 2 bag input: a sensor_msgs/msg/Range topic to read (repeat for
+    /// more). Default: every Range topic.
+    #[arg(long = "range-topic", value_name = "TOPIC")]
+    pub range_topics: Vec<String>,
+    /// ROS 2 bag input: the frame the echoes are placed in. Default: odom if
+    /// TF names it, else map.
+    #[arg(long, value_name = "FRAME")]
+    pub fixed_frame: Option<String>,
 }
 
 /// Where the data came from.
 enum Input {
-    /// An echo log.
-    Log { set: Box<EchoSet>, name: String },
+    /// An echo log, or a ROS 2 bag imported on the way in.
+    Log {
+        set: Box<EchoSet>,
+        name: String,
+        bag_frame: Option<String>,
+    },
     /// A vote-grid picture.
     Votes { votes: VoteGrid, name: String },
 }
@@ -133,10 +154,15 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
         _ => Path::new("-"),
     };
     // The report names the input as given: `-` for standard input.
-    let (set, _) = crate::inspect::read_log(path)?;
+    let options = arcmap_ros2::ImportOptions {
+        range_topics: args.range_topics.clone(),
+        fixed_frame: args.fixed_frame.clone(),
+    };
+    let log = crate::inspect::read_log(path, &options)?;
     Ok(Input::Log {
-        set: Box::new(set),
+        set: Box::new(log.set),
         name: path.display().to_string(),
+        bag_frame: log.bag_frame,
     })
 }
 
@@ -275,7 +301,8 @@ pub struct MethodReport {
     pub method: &'static str,
     /// Its parameters.
     pub params: serde_json::Value,
-    /// Its measures, when the world is known.
+    /// Its measures, when the world is known (absent for a picture or a
+    /// log without a world, such as an imported ROS 2 bag).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub measures: Option<Measures>,
     /// Processing time, milliseconds (the timed stage only).
@@ -291,7 +318,7 @@ pub struct Report {
     pub schema_version: u32,
     /// The arcmap version that wrote the report.
     pub arcmap_version: &'static str,
-    /// `echo_log` or `votes_png`.
+    /// `echo_log`, `ros2_bag` or `votes_png`.
     pub input_kind: &'static str,
     /// The input file (`-` for stdin).
     pub input: String,
@@ -330,11 +357,40 @@ pub fn method_report(
 /// Runs `arcmap process`.
 pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut methods = parse_methods(&args.method)?;
-    crate::output::check_out_dir(&args.out)?;
+    let out_dir = resolved(&crate::output::check_out_dir(&args.out)?);
+    if let Some(dir) = &args.nav2 {
+        // One set would replace the other: refuse the same folder.
+        if resolved(&crate::output::check_out_dir(dir)?) == out_dir {
+            bail!("--nav2 and --out name the same folder; give each its own");
+        }
+    }
+    if let Some(file) = &args.mcap {
+        crate::output::check_output_path(file)?;
+        // A file inside a set's folder would make it a foreign folder.
+        let parent = resolved(file.parent().unwrap_or(Path::new(".")));
+        let sets = std::iter::once(out_dir.clone()).chain(args.nav2.as_deref().map(resolved));
+        if sets.into_iter().any(|d| parent.starts_with(&d)) {
+            bail!("--mcap must lie outside the --out and --nav2 folders");
+        }
+    }
     let input = read_input(&args)?;
 
+    let mut input_kind = "votes_png";
+    let mut map_frame = MAP_FRAME.to_string();
     let (prepared, params, set) = match input {
-        Input::Log { set, name } => {
+        Input::Log {
+            set,
+            name,
+            bag_frame,
+        } => {
+            input_kind = if bag_frame.is_some() {
+                "ros2_bag"
+            } else {
+                "echo_log"
+            };
+            if let Some(f) = bag_frame {
+                map_frame = f;
+            }
             let spec = GridSpec::around(
                 &set.scenario.world.bounds,
                 args.grid_padding,
@@ -392,15 +448,16 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         outcomes.push(process::run(m, &prepared, &params).with_context(|| format!("{m} failed"))?);
     }
 
-    let world = set.as_ref().map(|(s, _)| &s.scenario.world);
+    // A log without a world (an imported bag) has nothing to score against:
+    // no measures and no overlays, rather than 0 % of nothing.
+    let world = set
+        .as_ref()
+        .map(|(s, _)| &s.scenario.world)
+        .filter(|w| has_truth(w));
     let mut report = Report {
         schema_version: REPORT_SCHEMA_VERSION,
         arcmap_version: arcmap_core::VERSION,
-        input_kind: if set.is_some() {
-            "echo_log"
-        } else {
-            "votes_png"
-        },
+        input_kind,
         input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
             args.votes
                 .as_ref()
@@ -454,7 +511,99 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     report.files = out.manifest();
     let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
     json.push(b'\n');
-    out.commit(&json)
+    // Every output is encoded before the first is committed, so that an
+    // encoding error leaves none of them replaced.
+    let nav2 = match &args.nav2 {
+        Some(dir) => Some((dir, nav2_set(dir, &outcomes)?)),
+        None => None,
+    };
+    let bag = match &args.mcap {
+        Some(file) => Some((file, maps_bag(&prepared.votes, &outcomes, &map_frame)?)),
+        None => None,
+    };
+    out.commit(&json)?;
+    if let Some((dir, (set, manifest))) = nav2 {
+        set.commit(&manifest)
+            .with_context(|| format!("cannot write the Nav2 maps to '{}'", dir.display()))?;
+    }
+    if let Some((file, bytes)) = bag {
+        crate::output::write_bytes_atomically(file, &bytes)?;
+    }
+    Ok(())
+}
+
+/// The frame the maps of `--mcap` are given in for an echo log: arcmap's
+/// world frame. A bag given to `-i` gives its fixed frame instead (`odom`
+/// by default), where its echoes lie.
+const MAP_FRAME: &str = "map";
+
+/// `path` with its folder's symbolic links and `..` resolved (the folder
+/// exists: the output checks ran first), to tell whether two outputs
+/// collide.
+fn resolved(path: &Path) -> PathBuf {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let parent = std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf());
+    match path.file_name() {
+        Some(name) => parent.join(name),
+        None => parent,
+    }
+}
+
+/// The Nav2 folder: `<method>.yaml` + `<method>.pgm` per map, written into
+/// a set whose `report.json` is only the list of its files.
+fn nav2_set(dir: &Path, outcomes: &[Outcome]) -> anyhow::Result<(OutputSet, Vec<u8>)> {
+    let mut set = OutputSet::begin(dir)?;
+    for o in outcomes {
+        let image = format!("{}.pgm", o.method);
+        let map = arcmap_ros2::export::nav2_map(&o.map, &image);
+        set.add(&image, &map.pgm)?;
+        set.add(&format!("{}.yaml", o.method), map.yaml.as_bytes())?;
+    }
+    let mut json = serde_json::to_vec_pretty(&serde_json::json!({ "files": set.manifest() }))
+        .context("cannot encode the Nav2 manifest")?;
+    json.push(b'\n');
+    Ok((set, json))
+}
+
+/// The `--mcap` file: each map on `/arcmap/<method>/map`, the vote grid on
+/// `/arcmap/votes`, all stamped 0 (a map of the whole log, not of a time).
+fn maps_bag(votes: &VoteGrid, outcomes: &[Outcome], frame_id: &str) -> anyhow::Result<Vec<u8>> {
+    use arcmap_ros2::export::{map_cells, vote_cells, write_grid, BagWriter, GridMessage};
+    let mut bag = BagWriter::new(true)?;
+    write_grid(
+        &mut bag,
+        "/arcmap/votes",
+        &GridMessage {
+            frame_id,
+            stamp_ns: 0,
+            spec: votes.spec,
+            cells: vote_cells(votes),
+        },
+    )?;
+    for o in outcomes {
+        write_grid(
+            &mut bag,
+            &format!("/arcmap/{}/map", o.method),
+            &GridMessage {
+                frame_id,
+                stamp_ns: 0,
+                spec: o.map.spec(),
+                cells: map_cells(&o.map),
+            },
+        )?;
+    }
+    Ok(bag.finish()?)
+}
+
+/// Whether `world` holds anything to score a map against (an imported ROS 2
+/// bag's world is empty: only its bounds are known).
+pub fn has_truth(world: &arcmap_core::World) -> bool {
+    !(world.segments.is_empty()
+        && world.solids.is_empty()
+        && matches!(world.scoring, arcmap_core::world::Scoring::None))
 }
 
 fn grid_centre(spec: &GridSpec) -> Point2 {
