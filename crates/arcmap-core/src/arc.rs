@@ -32,7 +32,10 @@ pub struct ArcOptions {
     /// min y). Corner arcs that pass just outside a room's right or bottom
     /// wall then vote on the wall's outer pixels, inside `room_suc`'s right
     /// and bottom strips, which is how the thesis's maps fill those strips'
-    /// corner lines. `None` (the default): arcs where they are.
+    /// corner lines. It applies to the vote grids (VT, MP, DM); ATM's
+    /// shared-cell variant rasterizes its arcs unclamped, since the
+    /// thesis's `sonarATM2` is missing and unclamped arcs give its ATM
+    /// tables. `None` (the default): arcs where they are.
     pub thesis_clamp: Option<crate::geometry::Point2>,
 }
 

@@ -331,8 +331,14 @@ impl Model<'_> {
     }
 
     /// The accepted rays of one firing as candidate reflections.
-    fn candidates(&self, tx: &Transducer, rx: &Transducer, bearing: f64) -> Vec<Reflection> {
-        let mono = std::ptr::eq(tx, rx);
+    fn candidates(
+        &self,
+        firing: Firing,
+        tx: &Transducer,
+        rx: &Transducer,
+        bearing: f64,
+    ) -> Vec<Reflection> {
+        let mono = firing.is_monostatic();
         tx.hits
             .iter()
             .filter_map(|&(angle, hit)| {
@@ -403,7 +409,7 @@ impl Model<'_> {
                 };
                 let mut rng = firing_rng(seed, pose.id, firing);
                 let path = self
-                    .candidates(tx, rx, pose.bearing)
+                    .candidates(firing, tx, rx, pose.bearing)
                     .iter()
                     .filter_map(|r| {
                         thresholded_path(std::slice::from_ref(r), self.sensor, &mut rng)
