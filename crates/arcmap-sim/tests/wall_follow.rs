@@ -225,3 +225,43 @@ fn a_furnished_room_is_still_followed_as_a_thesis_room() {
     // The furniture stays out of the follower's lane: it goes round.
     assert!(st.len() > 30, "{} steps", st.len());
 }
+
+#[test]
+fn matlab_interpolation_gives_ten_poses_a_step_through_the_steps_on_whole_pixels() {
+    // `wall_foll_map`: interp(x, 10) then fix, so n steps give 10 n poses,
+    // every tenth the step itself (truncated to its pixel), all on pixel
+    // centres and whole degrees.
+    let world = room(1);
+    let sensor = SensorParams::default();
+    let linear = WallFollowParams::default();
+    let matlab = WallFollowParams {
+        pose_interpolation: arcmap_sim::wall_follow::PoseInterpolation::Matlab,
+        ..linear
+    };
+    let steps = steps(&world, &sensor, &linear).unwrap();
+    let poses = plan(&world, &sensor, &matlab).unwrap();
+    assert_eq!(poses.len(), 10 * steps.len());
+    let pixel = |v: f64| v * 100.0 - 0.5;
+    for (k, s) in steps.iter().enumerate() {
+        let p = &poses[10 * k];
+        assert!(
+            (p.position.x - s.position.x).abs() <= 0.01 + 1e-9,
+            "step {k}"
+        );
+        assert!(
+            (p.position.y - s.position.y).abs() <= 0.01 + 1e-9,
+            "step {k}"
+        );
+    }
+    for p in &poses {
+        for v in [p.position.x, world.bounds.max.y - p.position.y] {
+            let c = pixel(v) + 1.0;
+            assert!((c - c.round()).abs() < 1e-6, "{v} is not a pixel centre");
+        }
+        let deg = p.bearing.to_degrees();
+        assert!(
+            (deg - deg.round()).abs() < 1e-9,
+            "{deg} is not whole degrees"
+        );
+    }
+}
