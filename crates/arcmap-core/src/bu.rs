@@ -44,19 +44,25 @@
 //! give a non-zero factor (for occupancy `[r - r_eps, r + r_eps]`) and only
 //! between the cone's two edges (half-planes through the apex, widened by
 //! two cells), with the line of sight's sine and cosine computed once per
-//! echo. Every cell visited still passes the exact per-cell test above
-//! (`atan2`, `sqrt`), so the culling changes no value, bit for bit (tested
-//! against the unculled test over random cones). Rows are split into
-//! blocks processed in parallel (a growing [`Mapper`](crate::mapper)
-//! splits by tiles instead); within a cell the echoes are applied in input
-//! order, so the result is bit-identical with any thread count.
+//! echo. Every cell visited still passes the per-cell test above, so the
+//! culling changes no value (tested against the unculled test over random
+//! cones). Rows are split into blocks processed in parallel, each block
+//! with its own list of the beams that reach it (a growing
+//! [`Mapper`](crate::mapper) splits by tiles instead); within a cell the
+//! echoes are applied in input order, so the result is bit-identical with
+//! any thread count.
 //!
-//! What is left is one `atan2` and one `sqrt` per cell of each cone. For
-//! p_O that is the thin band around the arc; p_E covers the whole cone
-//! (about `theta_0 r^2` of area), some 15 times more cells at floor scale,
-//! and is most of a growing mapper's batch time (docs/large-worlds.md).
-//! A tabulated or approximate angle would be faster but would change the
-//! values; it is not done.
+//! Per cell: the radial factor first (one `sqrt`), then the angle, by an
+//! inlined Cephes `atan` within two units in the last place of the C
+//! library's `atan2` (tested), and products with reciprocals taken once
+//! per row. Against the library `atan2` and per-cell divisions this is
+//! 1.6 times fewer instructions for the same cells (callgrind, the
+//! 20 k-echo floor) and leaves the `f32` maps unchanged: the same bits on
+//! the 80 k-echo office floor for both arrays, and `reproduce` the same.
+//! p_O visits the thin band around the arc (about 110 cells an echo on the
+//! floor); p_E the whole cone (about 4,600), which is why a growing
+//! mapper defers p_E to [`Mapper::occupancy_grid`](crate::mapper::Mapper::occupancy_grid),
+//! its only reader (docs/large-worlds.md).
 
 use crate::echo::Echo;
 use crate::geometry::Point2;
@@ -289,17 +295,24 @@ pub(crate) fn apply_beams(
 ) {
     let width = spec.width;
     let all_cols = (0, width - 1);
+    // Each block's beams, in input order: scanning every beam per block
+    // was a quarter of the time at 80 k echoes (a cache miss per beam).
+    let blocks = spec.height.div_ceil(ROW_BLOCK);
+    let mut lists: Vec<Vec<u32>> = vec![Vec::new(); blocks];
+    for (i, beam) in beams.iter().enumerate() {
+        for list in &mut lists[beam.row0 / ROW_BLOCK..=beam.row1 / ROW_BLOCK] {
+            list.push(i as u32);
+        }
+    }
     values
         .par_chunks_mut(width * ROW_BLOCK)
+        .zip(lists.par_iter())
         .enumerate()
-        .for_each(|(block, chunk)| {
+        .for_each(|(block, (chunk, list))| {
             let first_row = block * ROW_BLOCK;
             let rows = chunk.len() / width;
             let last_row = first_row + rows - 1;
-            for beam in beams {
-                if beam.row1 < first_row || beam.row0 > last_row {
-                    continue;
-                }
+            for beam in list.iter().map(|&i| &beams[i as usize]) {
                 let r0 = beam.row0.max(first_row);
                 let r1 = beam.row1.min(last_row);
                 for row in r0..=r1 {
@@ -430,11 +443,17 @@ fn row_factors(
         spans[1] = (beam.apex.x + inner, beam.apex.x + outer);
         2
     };
-    let eps = params.range_error;
+    // Reciprocals once per row: a division per cell each was a third of
+    // the cell's time.
     let theta0 = beam.half_beamwidth;
+    let per_theta0 = 1.0 / theta0;
+    let eps = params.range_error;
+    let per_eps = 1.0 / eps;
+    let top = beam.range - eps;
+    let per_empty = 1.0 / (top - params.r_min);
     for &(x0, x1) in &spans[..n] {
-        let c0 = to_col(x0.max(x_lo)).ceil().max(min_col);
-        let c1 = to_col(x1.min(x_hi)).floor().min(max_col);
+        let c0 = (-floor_within_grid(-to_col(x0.max(x_lo)))).max(min_col);
+        let c1 = floor_within_grid(to_col(x1.min(x_hi))).min(max_col);
         if c1 < c0 {
             continue;
         }
@@ -446,14 +465,8 @@ fn row_factors(
             if along <= 0.0 {
                 continue;
             }
-            let across = beam.cos_b * dy - beam.sin_b * dx;
-            // Wrapped angle from the line of sight, without a bearing
-            // subtraction (the thesis code's unwrapped difference is a bug).
-            let theta = across.atan2(along);
-            if theta.abs() >= theta0 {
-                continue;
-            }
-            let angular = 1.0 - (theta / theta0).powi(2);
+            // The radial factor first: a square root is cheaper than the
+            // angle, and the annulus's rounding lets a few cells through.
             let sigma = match beam.foci {
                 None => (dx * dx + dy * dy).sqrt(),
                 Some((t, r)) => {
@@ -463,26 +476,94 @@ fn row_factors(
             };
             let radial = match which {
                 Which::Occupied => {
-                    let u = (sigma - beam.range) / eps;
+                    let u = (sigma - beam.range) * per_eps;
                     if u.abs() >= 1.0 {
                         continue;
                     }
                     1.0 - u * u
                 }
                 Which::Empty => {
-                    let top = beam.range - eps;
                     if sigma < params.r_min || sigma > top {
                         continue;
                     }
-                    let u = (sigma - params.r_min) / (top - params.r_min);
+                    let u = (sigma - params.r_min) * per_empty;
                     1.0 - u * u
                 }
             };
-            let q = radial * angular;
+            let across = beam.cos_b * dy - beam.sin_b * dx;
+            // Wrapped angle from the line of sight, without a bearing
+            // subtraction (the thesis code's unwrapped difference is a bug).
+            let theta = sight_angle(across, along);
+            if theta.abs() >= theta0 {
+                continue;
+            }
+            let t = theta * per_theta0;
+            let q = radial * (1.0 - t * t);
             if q > 0.0 {
                 apply(col, q);
             }
         }
+    }
+}
+
+/// `x.floor()` where that is a column index or far beyond the grid (its
+/// caller clamps to the grid): by a conversion, which the baseline x86-64
+/// target does in one instruction where `floor` is a software routine
+/// (4 % of BU's time).
+#[inline]
+fn floor_within_grid(x: f64) -> f64 {
+    // Exact for |x| < 2^63; beyond, saturates, which the clamp absorbs.
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// `atan2(across, along)` for `along > 0`: the angle of a cell from the
+/// line of sight. Cephes' `atan` (S. L. Moshier; its rational
+/// approximations and range reduction at tan(3 pi / 8) and 0.66), inlined:
+/// within two units in the last place of the C library's `atan2` (tested),
+/// without the call and its error handling (see the module docs, "Speed").
+#[inline]
+pub(crate) fn sight_angle(across: f64, along: f64) -> f64 {
+    const P: [f64; 5] = [
+        -8.750_608_600_031_904e-1,
+        -1.615_753_718_733_365e1,
+        -7.500_855_792_314_705e1,
+        -1.228_866_684_490_136_2e2,
+        -6.485_021_904_942_025e1,
+    ];
+    const Q: [f64; 5] = [
+        2.485_846_490_142_306_3e1,
+        1.650_270_098_316_988_6e2,
+        4.328_810_604_912_903e2,
+        4.853_903_996_359_137e2,
+        1.945_506_571_482_614e2,
+    ];
+    const MOREBITS: f64 = 6.123_233_995_736_766e-17;
+    const T3P8: f64 = 2.414_213_562_373_095;
+    let x = across.abs() / along;
+    let (base, x, extra) = if x > T3P8 {
+        (std::f64::consts::FRAC_PI_2, -1.0 / x, MOREBITS)
+    } else if x > 0.66 {
+        (
+            std::f64::consts::FRAC_PI_4,
+            (x - 1.0) / (x + 1.0),
+            0.5 * MOREBITS,
+        )
+    } else {
+        (0.0, x, 0.0)
+    };
+    let z = x * x;
+    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
+    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
+    let angle = base + (x * (z * p / q) + x + extra);
+    if across < 0.0 {
+        -angle
+    } else {
+        angle
     }
 }
 
@@ -640,7 +721,11 @@ mod tests {
                 for col in 0..sp.width {
                     let c = sp.cell_centre(col, row);
                     let (dx, dy) = (c.x - e.transmitter.x, c.y - e.transmitter.y);
-                    let theta = (cb * dy - sb * dx).atan2(dx * cb + dy * sb);
+                    let along = dx * cb + dy * sb;
+                    if along <= 0.0 {
+                        continue; // behind the apex: |theta| >= 90 degrees
+                    }
+                    let theta = sight_angle(cb * dy - sb * dx, along);
                     let u = ((dx * dx + dy * dy).sqrt() - e.range()) / params.range_error;
                     if theta.abs() < e.half_beamwidth && u.abs() < 1.0 {
                         let q = (1.0 - u * u) * (1.0 - (theta / e.half_beamwidth).powi(2));
@@ -711,6 +796,33 @@ mod tests {
             }
         }
         assert!(cells > 50_000, "{cells}");
+    }
+
+    #[test]
+    fn the_sight_angle_is_the_c_librarys_atan2_within_two_ulps() {
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for k in 0..200_000 {
+            // Angles over the whole half-plane along > 0, denser near 0.
+            let angle = (next() - 0.5) * std::f64::consts::PI * if k % 2 == 0 { 1.0 } else { 0.1 };
+            let r = 1e-3 + 10.0 * next();
+            let (across, along) = (r * angle.sin(), r * angle.cos());
+            if along <= 0.0 {
+                continue;
+            }
+            let (fast, libm) = (sight_angle(across, along), across.atan2(along));
+            let ulp = f64::EPSILON * libm.abs().max(f64::MIN_POSITIVE);
+            worst = worst.max((fast - libm).abs() / ulp);
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+        assert_eq!(sight_angle(0.0, 1.0), 0.0);
+        assert_eq!(sight_angle(-1.0, 1.0), -std::f64::consts::FRAC_PI_4);
     }
 
     #[test]
