@@ -46,8 +46,12 @@
 //! - DM: its sub-maps (the four direction groups of [`dm::direction_group`],
 //!   or the vote grid for a single or radial scan), updated per echo; the
 //!   directional maximum runs over the dense view on request.
-//! - BU: p_O and p_E (section 3.1), updated per echo over the cells of its
-//!   cone with the update rule `p := p + q - p q`; a map is a copy. A batch
+//! - BU: p_O (section 3.1), updated per echo over the cells of its band
+//!   around the arc with the update rule `p := p + q - p q`; a map is a
+//!   copy. p_E, the whole cone, is some forty times the cells of p_O and
+//!   is read only by [`Mapper::occupancy_grid`]: its cones are queued (about
+//!   170 bytes an echo) and applied, in input order, when the grid is next
+//!   asked for, so a robot that never asks never pays for them. A batch
 //!   updates the tiles in parallel, each tile applying its beams in input
 //!   order, so each cell sees the same sequence as echo after echo.
 //! - ATM (the published variant): an [`atm::AtmIndex`], updated per echo:
@@ -71,8 +75,9 @@
 //! `memcpy` of the view, as the maps are returned by value). A refresh
 //! after the view grew (an echo landed beyond it) rebuilds that view once.
 //! Per method, on top of that:
-//! - VT, BU and [`Mapper::occupancy_grid`]: nothing more; their views are
-//!   the maps.
+//! - VT and BU: nothing more; their views are the maps.
+//! - [`Mapper::occupancy_grid`]: the p_E cones queued since its last call
+//!   first (the whole cones of those echoes), then as VT.
 //! - MP: the morphology over the whole refreshed vote view.
 //! - DM: the directional maximum over the whole refreshed group views
 //!   (windowed or whole-line scans read every line).
@@ -572,6 +577,129 @@ fn copy_cells(inputs: &[&[u16]], out: &mut [u16]) {
 /// A tile's place on the lattice: column and row of tiles.
 type TileKey = (usize, usize);
 
+/// BU's p_E array and the cones not yet applied to it (the occupancy grid
+/// is its only reader), behind a lock so that
+/// [`Mapper::occupancy_grid`] can apply them through `&self`.
+#[derive(Debug)]
+struct Emptiness {
+    state: Mutex<EmptyState>,
+    /// Tiles of every queued or applied cone's cell box, `(min col, min
+    /// row, max col, max row)`: the tiles the array has or will have.
+    bounds: Option<(usize, usize, usize, usize)>,
+}
+
+#[derive(Debug, Clone)]
+struct EmptyState {
+    store: Store<f64>,
+    pending: Vec<bu::Beam>,
+}
+
+impl Clone for Emptiness {
+    fn clone(&self) -> Emptiness {
+        Emptiness {
+            state: Mutex::new(self.lock().clone()),
+            bounds: self.bounds,
+        }
+    }
+}
+
+impl Emptiness {
+    fn new(store: Store<f64>) -> Emptiness {
+        Emptiness {
+            state: Mutex::new(EmptyState {
+                store,
+                pending: Vec::new(),
+            }),
+            bounds: None,
+        }
+    }
+
+    /// The state. The queue is taken before its cones are applied, so a
+    /// panic inside BU (a bug: valid beams do not panic) would lose those
+    /// cones rather than apply them twice; the lock is then taken over so
+    /// that the other maps keep working.
+    fn lock(&self) -> MutexGuard<'_, EmptyState> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn queue(&mut self, beams: impl Iterator<Item = bu::Beam>, lattice: &GridSpec) {
+        let state = self.state.get_mut().unwrap_or_else(|e| e.into_inner());
+        for beam in beams {
+            let (c0, r0, c1, r1) = beam.cell_box(lattice);
+            let tiles = (c0 / TILE, r0 / TILE, c1 / TILE, r1 / TILE);
+            self.bounds = Some(match self.bounds {
+                None => tiles,
+                Some((a, b, c, d)) => (
+                    a.min(tiles.0),
+                    b.min(tiles.1),
+                    c.max(tiles.2),
+                    d.max(tiles.3),
+                ),
+            });
+            state.pending.push(beam);
+        }
+    }
+
+    /// The array with every queued cone applied, stamped `stamp`.
+    fn applied(
+        &self,
+        lattice: &GridSpec,
+        params: &BuParams,
+        stamp: u64,
+    ) -> MutexGuard<'_, EmptyState> {
+        let mut state = self.lock();
+        if !state.pending.is_empty() {
+            let pending = std::mem::take(&mut state.pending);
+            apply_beams_to_store(
+                &mut state.store,
+                &pending,
+                lattice,
+                params,
+                Which::Empty,
+                stamp,
+            );
+        }
+        state
+    }
+
+    fn bytes(&self) -> usize {
+        let state = self.lock();
+        state.store.bytes() + state.pending.len() * std::mem::size_of::<bu::Beam>()
+    }
+}
+
+/// Applies `beams` in order to one of BU's arrays, stamping the tiles it
+/// changes with `stamp`.
+fn apply_beams_to_store(
+    store: &mut Store<f64>,
+    beams: &[bu::Beam],
+    lattice: &GridSpec,
+    params: &BuParams,
+    which: Which,
+    stamp: u64,
+) {
+    match store {
+        // A batch on a fixed grid: BU's own parallel row blocks, worth
+        // their start-up only for many beams.
+        Store::Dense(values) if beams.len() >= 64 => {
+            bu::apply_beams(values, beams, lattice, params, which)
+        }
+        Store::Dense(values) => {
+            let w = lattice.width;
+            for beam in beams {
+                bu::beam_factors(beam, lattice, params, which, |col, row, q| {
+                    bu::combine(&mut values[row * w + col], q)
+                });
+            }
+        }
+        Store::Tiled(tiles) => {
+            for block in beams.chunks(BEAM_BLOCK) {
+                apply_beams_to_tiles(tiles, stamp, block, lattice, params, which);
+            }
+        }
+    }
+}
+
 /// Beams per round of [`apply_beams_to_tiles`]: bounds the per-tile lists
 /// (a few tiles a beam, 4 bytes each).
 const BEAM_BLOCK: usize = 1 << 16;
@@ -643,8 +771,11 @@ pub struct Mapper {
     votes: Store<u16>,
     /// DM's direction groups, for [`DmLayout::Groups`].
     groups: Option<[Store<u16>; 4]>,
-    /// BU's p_O and p_E; `None` when the caller runs BU itself.
-    bu: Option<[Store<f64>; 2]>,
+    /// BU's p_O; `None` when the caller runs BU itself.
+    occupied: Option<Store<f64>>,
+    /// BU's p_E, its cones applied when the occupancy grid is asked for;
+    /// `None` with `occupied`.
+    empty: Option<Emptiness>,
     arcs: Vec<Arc>,
     /// ATM's crossings and points, for the published variant.
     atm: Option<atm::AtmIndex>,
@@ -722,8 +853,13 @@ impl Mapper {
         Ok(Mapper {
             votes: Store::new(&lattice, tiled)?,
             groups,
-            bu: if keep_bu {
-                Some([Store::new(&lattice, tiled)?, Store::new(&lattice, tiled)?])
+            occupied: if keep_bu {
+                Some(Store::new(&lattice, tiled)?)
+            } else {
+                None
+            },
+            empty: if keep_bu {
+                Some(Emptiness::new(Store::new(&lattice, tiled)?))
             } else {
                 None
             },
@@ -765,11 +901,13 @@ impl Mapper {
         &self.arcs
     }
 
-    /// Bytes held by the cell stores (votes, DM's groups, BU's arrays).
+    /// Bytes held by the cell stores (votes, DM's groups, BU's arrays) and
+    /// by BU's cones waiting for the next occupancy grid.
     pub fn cell_bytes(&self) -> usize {
         let groups: usize = self.groups.iter().flatten().map(Store::bytes).sum();
-        let bu: usize = self.bu.iter().flatten().map(Store::bytes).sum();
-        self.votes.bytes() + groups + bu
+        let occupied = self.occupied.as_ref().map_or(0, Store::bytes);
+        let empty = self.empty.as_ref().map_or(0, Emptiness::bytes);
+        self.votes.bytes() + groups + occupied + empty
     }
 
     /// Checks one echo and works out what it changes, without changing
@@ -896,40 +1034,17 @@ impl Mapper {
         }
     }
 
-    /// BU's two arrays, each beam applied over its cone in order.
+    /// BU: each beam applied over its cone in order to p_O now; p_E's
+    /// beams queued for the next occupancy grid, their tiles counted in
+    /// the view at once (so the view never depends on when it is asked).
     fn add_beams(&mut self, ready: &[Ready]) {
-        let lattice = self.lattice;
-        let stamp = self.clock;
-        let bu = self.params.bu;
-        let Some(stores) = &mut self.bu else {
-            return;
-        };
-        for (k, (store, which)) in stores
-            .iter_mut()
-            .zip([Which::Occupied, Which::Empty])
-            .enumerate()
-        {
-            let beams: Vec<bu::Beam> = ready.iter().filter_map(|r| r.beams[k]).collect();
-            match store {
-                // A batch on a fixed grid: BU's own parallel row blocks,
-                // worth their start-up only for many beams.
-                Store::Dense(values) if beams.len() >= 64 => {
-                    bu::apply_beams(values, &beams, &lattice, &bu, which)
-                }
-                Store::Dense(values) => {
-                    let w = lattice.width;
-                    for beam in &beams {
-                        bu::beam_factors(beam, &lattice, &bu, which, |col, row, q| {
-                            bu::combine(&mut values[row * w + col], q)
-                        });
-                    }
-                }
-                Store::Tiled(tiles) => {
-                    for block in beams.chunks(BEAM_BLOCK) {
-                        apply_beams_to_tiles(tiles, stamp, block, &lattice, &bu, which);
-                    }
-                }
-            }
+        let (lattice, stamp, bu) = (self.lattice, self.clock, self.params.bu);
+        if let Some(store) = &mut self.occupied {
+            let beams: Vec<bu::Beam> = ready.iter().filter_map(|r| r.beams[0]).collect();
+            apply_beams_to_store(store, &beams, &lattice, &bu, Which::Occupied, stamp);
+        }
+        if let Some(empty) = &mut self.empty {
+            empty.queue(ready.iter().filter_map(|r| r.beams[1]), &lattice);
         }
     }
 
@@ -943,7 +1058,8 @@ impl Mapper {
         let bounds = std::iter::once(&self.votes)
             .chain(self.groups.iter().flatten())
             .map(Store::tile_bounds)
-            .chain(self.bu.iter().flatten().map(Store::tile_bounds))
+            .chain(self.occupied.iter().map(Store::tile_bounds))
+            .chain(self.empty.iter().map(|e| e.bounds))
             .flatten()
             .reduce(|(a, b, c, d), (e, f, g, h)| (a.min(e), b.min(f), c.max(g), d.max(h)));
         let origin_tile = REACH / TILE;
@@ -1021,14 +1137,12 @@ impl Mapper {
         })
     }
 
-    /// BU's arrays p_O and p_E.
-    fn bu_stores(&self) -> Result<&[Store<f64>; 2], MapperError> {
-        self.bu.as_ref().ok_or(MapperError::NotKept(Method::Bu))
-    }
-
     /// BU's occupancy probabilities p_O on the dense view.
     fn occupancy(&self) -> Result<Map<f32>, MapperError> {
-        let [occupied, _] = self.bu_stores()?;
+        let occupied = self
+            .occupied
+            .as_ref()
+            .ok_or(MapperError::NotKept(Method::Bu))?;
         let (spec, values) = self.view_of(
             |v| &mut v.bu,
             &[occupied],
@@ -1090,11 +1204,21 @@ impl Mapper {
     /// / (p_O + p_E)` rounded, from BU's two arrays (section 3.1; the thesis
     /// scores p_O alone, this combination is ours). The ROS
     /// `nav_msgs/OccupancyGrid` convention.
+    ///
+    /// The first call after new echoes applies their p_E cones (queued by
+    /// [`Mapper::add`] and [`Mapper::add_batch`], in input order, so the
+    /// values are those of applying them as they came): a robot pays for
+    /// the whole cones, BU's dearest part, only when it asks for this grid,
+    /// and then in proportion to the echoes since its last call.
     pub fn occupancy_grid(&self) -> Result<OccupancyGrid, MapperError> {
-        let [occupied, empty] = self.bu_stores()?;
+        let (occupied, empty) = match (&self.occupied, &self.empty) {
+            (Some(o), Some(e)) => (o, e),
+            _ => return Err(MapperError::NotKept(Method::Bu)),
+        };
+        let empty = empty.applied(&self.lattice, &self.params.bu, self.clock);
         let (spec, cells) = self.view_of(
             |v| &mut v.grid,
-            &[occupied, empty],
+            &[occupied, &empty.store],
             |inp, out| {
                 for ((c, &o), &e) in out.iter_mut().zip(inp[0]).zip(inp[1]) {
                     *c = if o + e > 0.0 {
@@ -1271,6 +1395,29 @@ mod tests {
             assert!(m.clone().map(Method::Vt).unwrap() == fresh.map(Method::Vt).unwrap());
         }
         assert!(m.spec().unwrap().len() > 4 * (TILE * TILE));
+    }
+
+    #[test]
+    fn queued_cones_are_applied_once_and_the_view_does_not_wait_for_them() {
+        let echoes = square_room(Point2::new(0.0, 0.0));
+        let (head, tail) = echoes.split_at(echoes.len() / 2);
+        let mut asked = Mapper::new(0.01, Params::default()).unwrap();
+        asked.add_batch(head).unwrap();
+        let early = asked.occupancy_grid().unwrap();
+        asked.add_batch(tail).unwrap();
+        let mut never = Mapper::new(0.01, Params::default()).unwrap();
+        never.add_batch(&echoes).unwrap();
+        // The view (hence every map) is the same whether or not p_E's cones
+        // were applied, and before and after.
+        let spec = never.spec().unwrap();
+        assert_eq!(asked.spec().unwrap(), spec);
+        let grid = never.occupancy_grid().unwrap();
+        assert_eq!(never.spec().unwrap(), spec);
+        // Asking twice applies nothing twice.
+        assert!(asked.occupancy_grid().unwrap() == grid);
+        assert!(asked.occupancy_grid().unwrap() == grid);
+        assert!(early != grid);
+        assert!(grid.cells().iter().filter(|&&c| c == 0).count() > 1000);
     }
 
     #[test]
