@@ -437,13 +437,62 @@ struct ReadState {
     channels: BTreeMap<u16, String>,
     echo_channel: Option<u16>,
     echoes: Vec<Echo>,
+    /// Echo messages read but not decoded yet: decoded in parallel, a
+    /// block at a time (JSON decoding was a third of a large log's read).
+    undecoded: Vec<std::borrow::Cow<'static, [u8]>>,
     /// Past the data section's end: the summary repeats schemas and
     /// channels, and holds no messages.
     in_summary: bool,
 }
 
+/// Echo messages decoded together: large enough for two to many threads,
+/// small enough to hold little (some 1.6 MB of JSON).
+const DECODE_BLOCK: usize = 4096;
+
+/// One echo message: decoded and checked; `index` is its place in the log.
+fn decode_echo(index: usize, data: &[u8]) -> Result<Echo, EchoLogError> {
+    let msg: EchoMessage = serde_json::from_slice(data).map_err(|e| EchoLogError::InvalidEcho {
+        index,
+        reason: format!("not a valid echo message: {e}"),
+    })?;
+    let echo = msg.into_echo();
+    echo.validate().map_err(|err| EchoLogError::InvalidEcho {
+        index,
+        reason: err.to_string(),
+    })?;
+    Ok(echo)
+}
+
 impl ReadState {
-    fn on_record(&mut self, record: mcap::records::Record<'_>) -> Result<(), EchoLogError> {
+    /// Decodes the messages held back, in parallel; the first invalid one
+    /// in log order is the error, as when they were decoded one by one.
+    fn decode(&mut self) -> Result<(), EchoLogError> {
+        use rayon::prelude::*;
+        let base = self.echoes.len();
+        let decoded: Vec<Result<Echo, EchoLogError>> = self
+            .undecoded
+            .par_iter()
+            .enumerate()
+            .map(|(k, data)| decode_echo(base + k, data))
+            .collect();
+        self.undecoded.clear();
+        for echo in decoded {
+            self.echoes.push(echo?);
+        }
+        Ok(())
+    }
+
+    /// The record's effect; any error comes after those of the messages
+    /// before it, as if each message had been decoded on arrival.
+    fn on_record(&mut self, record: mcap::records::Record<'static>) -> Result<(), EchoLogError> {
+        let result = self.on_structure(record);
+        if result.is_err() || self.undecoded.len() >= DECODE_BLOCK {
+            self.decode()?;
+        }
+        result
+    }
+
+    fn on_structure(&mut self, record: mcap::records::Record<'static>) -> Result<(), EchoLogError> {
         use mcap::records::Record;
         match record {
             Record::Metadata(m) if m.name == SCENARIO_METADATA => {
@@ -502,18 +551,7 @@ impl ReadState {
                     )));
                 }
                 if Some(header.channel_id) == self.echo_channel {
-                    let index = self.echoes.len();
-                    let msg: EchoMessage =
-                        serde_json::from_slice(&data).map_err(|e| EchoLogError::InvalidEcho {
-                            index,
-                            reason: format!("not a valid echo message: {e}"),
-                        })?;
-                    let echo = msg.into_echo();
-                    echo.validate().map_err(|err| EchoLogError::InvalidEcho {
-                        index,
-                        reason: err.to_string(),
-                    })?;
-                    self.echoes.push(echo);
+                    self.undecoded.push(data);
                 }
             }
             _ => {}
@@ -521,7 +559,8 @@ impl ReadState {
         Ok(())
     }
 
-    fn finish(self) -> Result<EchoSet, EchoLogError> {
+    fn finish(mut self) -> Result<EchoSet, EchoLogError> {
+        self.decode()?;
         let Some(echo_channel) = self.echo_channel else {
             return Err(EchoLogError::NotAnEchoLog(format!(
                 "no {ECHO_TOPIC} channel"
@@ -644,7 +683,7 @@ fn mcap_read_error(e: mcap::McapError, head: &[u8], total: u64) -> EchoLogError 
 /// that fails [`Echo::validate`] (naming its index).
 pub fn read_echo_set<R: Read>(r: R) -> Result<EchoSet, EchoLogError> {
     let mut state = ReadState::default();
-    read_mcap_records(
+    let read = read_mcap_records(
         r,
         true,
         None,
@@ -657,7 +696,12 @@ pub fn read_echo_set<R: Read>(r: R) -> Result<EchoSet, EchoLogError> {
             )),
             e => mcap_read_error(e, &seen.head, seen.total),
         },
-    )?;
+    );
+    if let Err(e) = read {
+        // An invalid echo before the damage is what a reader met first.
+        state.decode()?;
+        return Err(e);
+    }
     state.finish()
 }
 
@@ -836,7 +880,9 @@ fn unpack_chunk(
         }
         std::borrow::Cow::Owned(out)
     };
-    let calculated = crc32(&records);
+    // crc32fast (already in the tree through mcap and png): the byte-wise
+    // table was a tenth of `process`'s time on a 300 MB log.
+    let calculated = crc32fast::hash(&records);
     if header.uncompressed_crc != 0 && header.uncompressed_crc != calculated {
         return Err(M::BadChunkCrc {
             saved: header.uncompressed_crc,
@@ -861,32 +907,6 @@ fn split_record(data: &[u8]) -> Result<(u8, &[u8], &[u8]), mcap::McapError> {
     }
     let (body, after) = rest.split_at(len as usize);
     Ok((data[0], body, after))
-}
-
-/// CRC-32 (IEEE, as MCAP's chunk CRCs), table-driven.
-fn crc32(bytes: &[u8]) -> u32 {
-    const TABLE: [u32; 256] = {
-        let mut table = [0u32; 256];
-        let mut i = 0;
-        while i < 256 {
-            let mut c = i as u32;
-            let mut k = 0;
-            while k < 8 {
-                c = if c & 1 != 0 {
-                    (c >> 1) ^ 0xedb8_8320
-                } else {
-                    c >> 1
-                };
-                k += 1;
-            }
-            table[i] = c;
-            i += 1;
-        }
-        table
-    };
-    !bytes.iter().fold(!0u32, |crc, &b| {
-        TABLE[((crc ^ u32::from(b)) & 0xff) as usize] ^ (crc >> 8)
-    })
 }
 
 /// Reads the echo log at `path`.
