@@ -208,6 +208,16 @@ fn a_duplicated_echo_is_processed_with_a_warning_on_stderr_and_in_the_report() {
     let mut near = set.echoes[20];
     near.path_length = f64::from_bits(near.path_length.to_bits() + 1);
     set.echoes.push(near);
+    // Every repeat, in order of the repeats, each with its first occurrence.
+    let mut many = set.clone();
+    for k in [3, 1, 3] {
+        many.echoes.push(many.echoes[k]);
+    }
+    let len = many.echoes.len();
+    assert_eq!(
+        many.duplicate_echoes(),
+        vec![(10, 11), (3, len - 3), (1, len - 2), (3, len - 1)]
+    );
     let dup_log = path("room1-duplicate.mcap");
     arcmap_core::echolog::write_echo_set_file(&set, &dup_log).unwrap();
 

@@ -92,15 +92,27 @@ impl EchoSet {
                 [f(e.bearing), f(e.half_beamwidth), f(e.path_length)],
             )
         };
-        let mut first = std::collections::HashMap::with_capacity(self.echoes.len());
+        // Sorted by (key, index) in parallel: a run of equal keys starts at
+        // the first occurrence (a hash map, in order, was 0.3 s of
+        // `process` at 0.78 M echoes).
+        use rayon::prelude::*;
+        let mut keyed: Vec<_> = self
+            .echoes
+            .par_iter()
+            .enumerate()
+            .map(|(i, e)| (key(e), i))
+            .collect();
+        keyed.par_sort_unstable();
         let mut repeats = Vec::new();
-        for (i, e) in self.echoes.iter().enumerate() {
-            if let Some(&earlier) = first.get(&key(e)) {
-                repeats.push((earlier, i));
+        let mut first = 0;
+        for k in 1..keyed.len() {
+            if keyed[k].0 == keyed[first].0 {
+                repeats.push((keyed[first].1, keyed[k].1));
             } else {
-                first.insert(key(e), i);
+                first = k;
             }
         }
+        repeats.sort_unstable_by_key(|&(_, repeat)| repeat);
         repeats
     }
 }
