@@ -97,6 +97,7 @@
 use crate::grid::GridSpec;
 use crate::map::{Map, Occupancy, ProcessedMap};
 use crate::world::{Scoring, Strip, StripLines, World};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// The success measures of one map. Field names are those of `report.json`.
@@ -526,35 +527,54 @@ fn dilate3(mask: &[bool], width: usize, height: usize) -> Vec<bool> {
 /// linear passes.
 pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
     const FAR: f64 = 1e20;
-    let mut grid: Vec<f64> = mask.iter().map(|&m| if m { 0.0 } else { FAR }).collect();
-    let n = width.max(height);
-    let mut f = vec![0.0; n];
-    let mut d = vec![0.0; n];
-    let mut v = vec![0usize; n];
-    let mut z = vec![0.0; n + 1];
-    // Columns.
-    for col in 0..width {
-        for row in 0..height {
-            f[row] = grid[row * width + col];
-        }
-        edt_1d(&f[..height], &mut d[..height], &mut v, &mut z);
-        for row in 0..height {
-            grid[row * width + col] = d[row];
-        }
-    }
-    // Rows.
-    for row in 0..height {
-        let line = &mut grid[row * width..(row + 1) * width];
-        f[..width].copy_from_slice(line);
-        edt_1d(&f[..width], &mut d[..width], &mut v, &mut z);
-        line.copy_from_slice(&d[..width]);
-    }
-    for g in &mut grid {
+    let grid: Vec<f64> = mask
+        .par_iter()
+        .map(|&m| if m { 0.0 } else { FAR })
+        .collect();
+    // Every line is independent, so lines run in parallel (the same
+    // arithmetic per line, so the same bits): the columns as rows of the
+    // transpose, which keeps each line contiguous.
+    let lines = |grid: &mut [f64], len: usize| {
+        grid.par_chunks_mut(len.max(1)).for_each_init(
+            || {
+                (
+                    vec![0.0; len],
+                    vec![0.0; len],
+                    vec![0usize; len],
+                    vec![0.0; len + 1],
+                )
+            },
+            |(f, d, v, z), line| {
+                f.copy_from_slice(line);
+                edt_1d(f, d, v, z);
+                line.copy_from_slice(d);
+            },
+        )
+    };
+    let mut columns = transpose(&grid, width, height);
+    lines(&mut columns, height);
+    let mut grid = transpose(&columns, height, width);
+    lines(&mut grid, width);
+    grid.par_iter_mut().for_each(|g| {
         if *g >= FAR / 2.0 {
             *g = f64::INFINITY;
         }
-    }
+    });
     grid
+}
+
+/// The transpose of a row-major `width` x `height` array (`height` rows
+/// of `width` values become `width` rows of `height`).
+fn transpose(values: &[f64], width: usize, height: usize) -> Vec<f64> {
+    let mut out = vec![0.0; values.len()];
+    out.par_chunks_mut(height.max(1))
+        .enumerate()
+        .for_each(|(col, line)| {
+            for (row, v) in line.iter_mut().enumerate() {
+                *v = values[row * width + col];
+            }
+        });
+    out
 }
 
 /// One-dimensional squared distance transform of sampled function `f`.
