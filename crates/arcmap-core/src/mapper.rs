@@ -938,14 +938,18 @@ impl Mapper {
         let reading =
             tbf::Reading::from_echo(echo).map_err(|error| MapperError::Echo { index, error })?;
         let bu = &self.params.bu;
+        // process::prepare's mapper keeps no BU arrays: no beams to work out.
+        let beam = |which| {
+            self.occupied
+                .is_some()
+                .then(|| bu::beam_of(echo, &self.lattice, bu, which))
+                .flatten()
+        };
         Ok(Ready {
             arc,
             reading,
             group: direction_group(echo.bearing),
-            beams: [
-                bu::beam_of(echo, &self.lattice, bu, Which::Occupied),
-                bu::beam_of(echo, &self.lattice, bu, Which::Empty),
-            ],
+            beams: [beam(Which::Occupied), beam(Which::Empty)],
         })
     }
 
