@@ -15,7 +15,11 @@
 //!
 //! `cargo bench --bench scale -- --warm-up-time 1 --measurement-time 5`;
 //! `ARCMAP_SCALE_POSES=N` poses per room side (default 8: about 10^5 echoes;
-//! 25 gives about 10^6); `ARCMAP_SCALE_WINDOW=M` DM's window in metres.
+//! 25 gives about 10^6); `ARCMAP_SCALE_WINDOW=M` DM's window in metres;
+//! `ARCMAP_SCALE_ATM_CAP=K` ATM's `max_partners` (0: none);
+//! `ARCMAP_SCALE_ONLY_ATM=1` skips the mappers: the set-up then times one
+//! ATM batch, prints how many arcs get a point and its detection on the
+//! fixed floor grid, and only the two ATM benchmarks run.
 
 use arcmap_core::atm::{self, AtmIndex};
 use arcmap_core::bu::{self, BuParams};
@@ -90,6 +94,12 @@ fn poses(n: usize) -> Vec<PairPose> {
 fn params(window: Option<f64>) -> Params {
     let mut p = Params::default();
     p.dm.window = window;
+    if let Some(k) = std::env::var("ARCMAP_SCALE_ATM_CAP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        p.atm.max_partners = Some(k);
+    }
     p
 }
 
@@ -156,6 +166,30 @@ fn benches(c: &mut Criterion) {
     // floor): the "BU" row.
     let floor =
         GridSpec::new(Point2::new(-1.0, -1.0), 0.02, 2600, 2600).unwrap_or_else(|e| panic!("{e}"));
+    let label = format!("{}k", echoes.len() / 1000);
+    if std::env::var_os("ARCMAP_SCALE_ONLY_ATM").is_some() {
+        let p = params(window);
+        let arcs: Vec<arcmap_core::Arc> = first
+            .iter()
+            .map(|e| arcmap_core::Arc::from_echo(e, &p.arcs).unwrap_or_else(|e| panic!("{e}")))
+            .collect();
+        let what = format!(
+            "atm batch of {} arcs, cap {:?}",
+            arcs.len(),
+            p.atm.max_partners
+        );
+        let mut index = AtmIndex::new(&p.atm);
+        timed(&what, || index.insert_batch(&arcs));
+        let map = atm::dilate_for_scoring(&index.map(&floor));
+        eprintln!(
+            "scale: atm: {} arcs with a point, {:.1}% of the true faces detected (floor grid)",
+            index.points().iter().flatten().count(),
+            metrics::evaluate(&map, &world).occupied_detection_pct
+        );
+        drop(index);
+        atm_benches(c, &label, &arcs, extra, &floor, &p);
+        return;
+    }
     let what = format!("bu::occupancy of {} echoes on the floor grid", first.len());
     drop(timed(&what, || {
         bu::occupancy(first, &floor, &BuParams::default())
@@ -193,7 +227,6 @@ fn benches(c: &mut Criterion) {
     drop(whole);
     timed("first occupancy grid", || mapper.occupancy_grid()).unwrap_or_else(|e| panic!("{e}"));
 
-    let label = format!("{}k", echoes.len() / 1000);
     let mut group = c.benchmark_group("scale");
     group.sample_size(10);
     group.throughput(Throughput::Elements(first.len() as u64));
@@ -240,17 +273,32 @@ fn benches(c: &mut Criterion) {
             BatchSize::LargeInput,
         )
     });
-    let atm_params = mapper.params().atm;
-    group.throughput(Throughput::Elements(first.len() as u64));
+    group.finish();
+    atm_benches(c, &label, mapper.arcs(), extra, &spec, mapper.params());
+}
+
+/// ATM alone on `arcs`: the batch, and `extra`'s arcs inserted one by one.
+fn atm_benches(
+    c: &mut Criterion,
+    label: &str,
+    arcs: &[arcmap_core::Arc],
+    extra: &[Echo],
+    spec: &GridSpec,
+    params: &Params,
+) {
+    let mut group = c.benchmark_group("scale");
+    group.sample_size(10);
+    let atm_params = params.atm;
+    group.throughput(Throughput::Elements(arcs.len() as u64));
     group.bench_function(format!("{label}/atm_batch"), |b| {
-        b.iter(|| atm::transversal_median(mapper.arcs(), &spec, &atm_params))
+        b.iter(|| atm::transversal_median(arcs, spec, &atm_params))
     });
     let extra_arcs: Vec<arcmap_core::Arc> = extra
         .iter()
-        .filter_map(|e| arcmap_core::Arc::from_echo(e, &mapper.params().arcs).ok())
+        .filter_map(|e| arcmap_core::Arc::from_echo(e, &params.arcs).ok())
         .collect();
     let mut index = AtmIndex::new(&atm_params);
-    index.insert_batch(mapper.arcs());
+    index.insert_batch(arcs);
     group.throughput(Throughput::Elements(extra_arcs.len() as u64));
     group.bench_function(format!("{label}/atm_insert_1000_online"), |b| {
         b.iter_batched(

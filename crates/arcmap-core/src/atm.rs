@@ -310,6 +310,13 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
     })
 }
 
+impl Prepared {
+    /// The box as (min x, min y, max x, max y).
+    fn bounds(&self) -> [f64; 4] {
+        [self.min.x, self.min.y, self.max.x, self.max.y]
+    }
+}
+
 /// The circle through three points, `None` when they are (nearly) collinear.
 fn circumcircle(p: Point2, q: Point2, r: Point2) -> Option<(Point2, f64)> {
     let b = q - p;
@@ -414,35 +421,58 @@ fn may_cross(a: &Prepared, b: &Prepared, p: &Point2, tan_min: f64) -> bool {
     cross >= tan_min * dot
 }
 
+/// The transversality threshold and the prefilter's bounds, worked out
+/// once: for two exact circles (index 0) and for pairs with an ellipse
+/// (index 1, with [`ANGLE_MARGIN`]), the tangent and the cosine of the
+/// smallest crossing angle the prefilter lets through.
+#[derive(Debug, Clone, Copy)]
+struct Threshold {
+    min_angle: f64,
+    tan_pre: [f64; 2],
+    cos_pre: [f64; 2],
+}
+
+impl Threshold {
+    fn new(min_angle: f64) -> Threshold {
+        let pre = [min_angle - 1e-9, min_angle - ANGLE_MARGIN];
+        Threshold {
+            min_angle,
+            tan_pre: pre.map(|a| if a > 0.0 { a.tan() } else { 0.0 }),
+            // No bound from the angle at or below 0 (the circles' crossing
+            // test is then the only one).
+            cos_pre: pre.map(|a| if a > 0.0 { a.cos() } else { f64::INFINITY }),
+        }
+    }
+}
+
 /// The transversal intersections of two prepared arcs, as parameter pairs.
-fn transversal_crossings(a: &Prepared, b: &Prepared, min_angle: f64, out: &mut Vec<(f64, f64)>) {
-    crossings_with(a, b, min_angle, true, out)
+fn transversal_crossings(a: &Prepared, b: &Prepared, th: &Threshold, out: &mut Vec<(f64, f64)>) {
+    crossings_with(a, b, th, true, out)
 }
 
 fn crossings_with(
     a: &Prepared,
     b: &Prepared,
-    min_angle: f64,
+    th: &Threshold,
     prefilter: bool,
     out: &mut Vec<(f64, f64)>,
 ) {
-    let (pts, n) = crate::geometry::circle_intersections(
-        a.circle_centre,
-        a.circle_radius,
-        b.circle_centre,
-        b.circle_radius,
-    );
     let exact = a.exact_circle && b.exact_circle;
-    let pre_angle = if exact {
-        min_angle - 1e-9
-    } else {
-        min_angle - ANGLE_MARGIN
-    };
-    let tan_min = if pre_angle > 0.0 {
-        pre_angle.tan()
-    } else {
-        0.0
-    };
+    let kind = usize::from(!exact);
+    let (ra, rb) = (a.circle_radius, b.circle_radius);
+    if prefilter {
+        // The stand-in circles cross (if at all) at the same angle at both
+        // points, the angle between the radii there: its cosine is
+        // (ra^2 + rb^2 - d^2) / (2 ra rb). Below the prefilter's angle (or
+        // with no crossing, |cos| > 1), no square root is taken.
+        let d2 = (a.circle_centre - b.circle_centre).norm_squared();
+        if (ra * ra + rb * rb - d2).abs() > 2.0 * ra * rb * th.cos_pre[kind] {
+            return;
+        }
+    }
+    let (pts, n) = crate::geometry::circle_intersections(a.circle_centre, ra, b.circle_centre, rb);
+    let min_angle = th.min_angle;
+    let tan_min = th.tan_pre[kind];
     for p in &pts[..n] {
         if prefilter && !may_cross(a, b, p, tan_min) {
             continue;
@@ -486,6 +516,10 @@ pub const BUCKET_EDGE: f64 = 0.5;
 /// stays linear whatever the arcs' size.
 const MAX_BUCKETS_PER_ARC: i64 = 1024;
 
+/// The first window of indices a capped partner search reads (see
+/// `AtmIndex::crossings_found`); each next one is twice as wide.
+const FIRST_WINDOW: usize = 1024;
+
 /// Arcs whose crossings are found between two distributions: bounds the
 /// crossings in flight during a large batch.
 const BLOCK: usize = 4096;
@@ -526,22 +560,17 @@ const SMALL_BATCH: usize = 64;
 /// ```
 #[derive(Debug, Clone)]
 pub struct AtmIndex {
-    min_angle: f64,
+    threshold: Threshold,
     /// Cap on partners per arc; `usize::MAX` for none.
     cap: usize,
     isolated: IsolatedArcs,
     /// Per arc, `None` where it is not well formed (no point, no partner).
     arcs: Vec<Option<Prepared>>,
-    /// Per arc, its box as (min x, min y, max x, max y), apart from the rest
-    /// so that a query's box tests read a compact array.
-    boxes: Vec<[f64; 4]>,
-    /// Per arc, the bucket of its box's lower-left corner (`i64::MIN` for
-    /// an arc not in the buckets).
-    corners: Vec<(i64, i64)>,
-    /// Bucket (column, row) -> the arcs whose box covers it, ascending.
-    buckets: HashMap<(i64, i64), Vec<u32>>,
+    /// Bucket (column, row) -> the arcs whose box covers it, ascending,
+    /// with their boxes, so that a query's box tests read one compact list.
+    buckets: HashMap<Bucket, Vec<Entry>>,
     /// Arcs covering too many buckets, ascending.
-    oversized: Vec<u32>,
+    oversized: Vec<Entry>,
     /// Per arc, its transversal crossing parameters, sorted by `total_cmp`.
     crossings: Vec<Vec<f64>>,
     /// Per arc, its reflection point (kept current).
@@ -549,18 +578,79 @@ pub struct AtmIndex {
 }
 
 /// A bucket's (column, row) on the lattice.
-type Bucket = (i64, i64);
+type Bucket = (i32, i32);
 
-/// The bucket range of a box, `None` when it covers too many buckets.
-fn bucket_range(b: &[f64; 4]) -> Option<(i64, i64, i64, i64)> {
+/// An arc in a bucket list: its index, the bucket of its box's lower-left
+/// corner (unused in the oversized list), and its box as (min x, min y,
+/// max x, max y) rounded outwards to `f32` (a box test on these lets
+/// through every pair whose exact boxes overlap, and a few more, which the
+/// crossing test then rejects: it only saves work).
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    index: u32,
+    corner: Bucket,
+    bounds: [f32; 4],
+}
+
+impl Entry {
+    fn new(index: u32, corner: Bucket, p: &Prepared) -> Entry {
+        let down = |v: f64| {
+            let f = v as f32;
+            if f as f64 > v {
+                f.next_down()
+            } else {
+                f
+            }
+        };
+        let up = |v: f64| {
+            let f = v as f32;
+            if (f as f64) < v {
+                f.next_up()
+            } else {
+                f
+            }
+        };
+        Entry {
+            index,
+            corner,
+            bounds: [down(p.min.x), down(p.min.y), up(p.max.x), up(p.max.y)],
+        }
+    }
+
+    /// Whether the pair of this entry, found in bucket `at` (`None`: a
+    /// list that holds each arc once), and the query `q` is taken there:
+    /// their boxes overlap and `at` is the bucket of the overlap's
+    /// lower-left corner (a bucket both boxes cover), so that each pair is
+    /// taken in one bucket only, without a list of the arcs seen.
+    fn taken_with(&self, q: &Entry, at: Option<Bucket>) -> bool {
+        if let Some((x, y)) = at {
+            // The overlap's corner is the larger of the two corners, and its
+            // bucket the larger of their buckets (floor is monotone).
+            if self.corner.0.max(q.corner.0) != x || self.corner.1.max(q.corner.1) != y {
+                return false;
+            }
+        }
+        let (a, b) = (&self.bounds, &q.bounds);
+        a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+    }
+}
+
+/// The bucket range of a box, `None` when it covers too many buckets (or
+/// lies beyond the `i32` lattice, a billion kilometres out).
+fn bucket_range(b: &[f64; 4]) -> Option<(i32, i32, i32, i32)> {
     let k = |v: f64| (v / BUCKET_EDGE).floor();
     let (x0, y0, x1, y1) = (k(b[0]), k(b[1]), k(b[2]), k(b[3]));
     let limit = MAX_BUCKETS_PER_ARC as f64;
-    if !(x1 - x0 < limit && y1 - y0 < limit && (x1 - x0 + 1.0) * (y1 - y0 + 1.0) <= limit) {
+    let lattice = |v: f64| (i32::MIN as f64..=i32::MAX as f64).contains(&v);
+    if !(x1 - x0 < limit
+        && y1 - y0 < limit
+        && (x1 - x0 + 1.0) * (y1 - y0 + 1.0) <= limit
+        && [x0, y0, x1, y1].into_iter().all(lattice))
+    {
         // Also where a bound is not finite (comparisons with NaN fail).
         return None;
     }
-    Some((x0 as i64, y0 as i64, x1 as i64, y1 as i64))
+    Some((x0 as i32, y0 as i32, x1 as i32, y1 as i32))
 }
 
 /// A lower bound on the bytes an [`AtmIndex`] of `arcs` takes before any
@@ -571,25 +661,17 @@ fn bucket_range(b: &[f64; 4]) -> Option<(i64, i64, i64, i64)> {
 /// built: arcs with wide beams and long ranges cover many buckets.
 pub fn index_bytes(arcs: &[Arc]) -> u64 {
     let per_arc = (std::mem::size_of::<Option<Prepared>>()
-        + std::mem::size_of::<[f64; 4]>()
-        + std::mem::size_of::<(i64, i64)>()
-        + 2 * std::mem::size_of::<Vec<f64>>()
+        + std::mem::size_of::<Vec<f64>>()
         + std::mem::size_of::<Option<Point2>>()) as u64;
     arcs.par_iter()
         .map(|arc| {
-            let buckets = prepare(arc).map_or(0, |p| {
-                match bucket_range(&[p.min.x, p.min.y, p.max.x, p.max.y]) {
-                    Some((x0, y0, x1, y1)) => ((x1 - x0 + 1) * (y1 - y0 + 1)) as u64,
-                    None => 1,
-                }
+            let buckets = prepare(arc).map_or(0, |p| match bucket_range(&p.bounds()) {
+                Some((x0, y0, x1, y1)) => ((x1 - x0 + 1) * (y1 - y0 + 1)) as u64,
+                None => 1,
             });
-            per_arc + 4 * buckets
+            per_arc + std::mem::size_of::<Entry>() as u64 * buckets
         })
         .sum()
-}
-
-fn boxes_overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
-    a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
 }
 
 /// A sorted list's median, as MATLAB's `median` (mean of the two middle
@@ -620,7 +702,7 @@ impl AtmIndex {
     /// of isolated arcs (its `variant` is ignored: see the type's docs).
     pub fn new(params: &AtmParams) -> AtmIndex {
         AtmIndex {
-            min_angle: params.min_crossing_angle,
+            threshold: Threshold::new(params.min_crossing_angle),
             // Some(0) meant "no cap" before the index, and still does.
             cap: match params.max_partners {
                 Some(k) if k > 0 => k,
@@ -628,8 +710,6 @@ impl AtmIndex {
             },
             isolated: params.isolated,
             arcs: Vec::new(),
-            boxes: Vec::new(),
-            corners: Vec::new(),
             buckets: HashMap::new(),
             oversized: Vec::new(),
             crossings: Vec::new(),
@@ -678,28 +758,20 @@ impl AtmIndex {
         let end = base + arcs.len();
         let prepared: Vec<Option<Prepared>> = arcs.par_iter().map(prepare).collect();
         for (k, p) in prepared.iter().enumerate() {
-            let outside = (i64::MIN, i64::MIN);
-            let Some(p) = p else {
-                // Never overlaps anything: NaN fails every comparison.
-                self.boxes.push([f64::NAN; 4]);
-                self.corners.push(outside);
-                continue;
-            };
-            let b = [p.min.x, p.min.y, p.max.x, p.max.y];
-            self.boxes.push(b);
-            let i = (base + k) as u32;
-            let range = bucket_range(&b);
-            self.corners
-                .push(range.map_or(outside, |(x0, y0, _, _)| (x0, y0)));
+            // An arc that is not well formed is in no list.
+            let Some(p) = p else { continue };
+            let range = bucket_range(&p.bounds());
+            let corner = range.map_or((0, 0), |(x0, y0, _, _)| (x0, y0));
+            let entry = Entry::new((base + k) as u32, corner, p);
             match range {
                 Some((x0, y0, x1, y1)) => {
                     for y in y0..=y1 {
                         for x in x0..=x1 {
-                            self.buckets.entry((x, y)).or_default().push(i);
+                            self.buckets.entry((x, y)).or_default().push(entry);
                         }
                     }
                 }
-                None => self.oversized.push(i),
+                None => self.oversized.push(entry),
             }
         }
         self.arcs.extend(prepared);
@@ -715,20 +787,11 @@ impl AtmIndex {
             let found: Vec<Vec<(u32, f64, f64)>> = (block..(block + BLOCK).min(end))
                 .into_par_iter()
                 .map_init(
-                    || (Vec::<u32>::new(), Vec::<(f64, f64)>::new()),
-                    |(partners, pairs), i| {
+                    || (Vec::new(), Vec::new()),
+                    |(scratch, pairs), i| {
                         let mut out = Vec::new();
-                        let Some(b) = &this.arcs[i] else { return out };
-                        this.partners(i, partners);
-                        for &j in partners.iter() {
-                            let Some(a) = &this.arcs[j as usize] else {
-                                continue;
-                            };
-                            pairs.clear();
-                            // The lower index first, as the crossings were
-                            // always computed: the same bits either way.
-                            transversal_crossings(a, b, this.min_angle, pairs);
-                            out.extend(pairs.iter().map(|&(tj, ti)| (j, tj, ti)));
+                        if let Some(b) = &this.arcs[i] {
+                            this.crossings_found(i, b, scratch, pairs, &mut out);
                         }
                         out
                     },
@@ -772,83 +835,95 @@ impl AtmIndex {
             .for_each(|((ts, point), arc)| refresh(ts, point, arc));
     }
 
-    /// The partners of arc `i` (well formed) into `out`: the arcs before
-    /// it whose boxes overlap its box, at most `cap` of them, the
-    /// lowest-indexed. A pair is taken only in the bucket of the lower-left
-    /// corner of its boxes' overlap (a bucket both boxes cover), so each
-    /// partner is found once, without a list of the arcs seen. With a cap,
-    /// each (ascending) bucket list is left at its `cap`-th overlapping arc,
-    /// so the search costs in proportion to the cap, not to the number of
-    /// arcs in the buckets.
-    fn partners(&self, i: usize, out: &mut Vec<u32>) {
+    /// The crossings of arc `i` (well formed, `b`) with its partners into
+    /// `out`, as `(j, t_j, t_i)`: the arcs `j < i` with at least one
+    /// transversal crossing with it, at most `cap` of them, the
+    /// lowest-indexed. The candidates are the arcs in the buckets its box
+    /// covers and in the oversized list whose boxes overlap its box; they
+    /// are tested in ascending index order, window by window of indices
+    /// (each list is ascending: a window takes the next stretch of each,
+    /// and its candidates are sorted and deduplicated, an arc being in
+    /// every bucket both boxes cover), and the search stops at the
+    /// `cap`-th arc that crosses. The windows double from
+    /// [`FIRST_WINDOW`] indices, so the search reads at most about twice
+    /// the list entries below that arc, not all the arcs in the buckets.
+    fn crossings_found(
+        &self,
+        i: usize,
+        b: &Prepared,
+        scratch: &mut Vec<u32>,
+        pairs: &mut Vec<(f64, f64)>,
+        out: &mut Vec<(u32, f64, f64)>,
+    ) {
         out.clear();
-        let bx = &self.boxes[i];
-        let (cx, cy) = self.corners[i];
-        // Whether `j` (before `i`) is a partner found in bucket `at`
-        // (`None`: a list that holds each arc once).
-        let partner = |j: usize, at: Option<(i64, i64)>| {
-            if let Some((x, y)) = at {
-                // The overlap's corner is the larger of the two corners, and
-                // its bucket the larger of their buckets (floor is monotone).
-                let (ox, oy) = self.corners[j];
-                if ox.max(cx) != x || oy.max(cy) != y {
-                    return false;
-                }
-            }
-            boxes_overlap(&self.boxes[j], bx)
-        };
-        let mut lists: Vec<(&[u32], Option<Bucket>)> = Vec::new();
-        let all: Vec<u32>;
-        match bucket_range(bx) {
+        let range = bucket_range(&b.bounds());
+        let corner = range.map_or((0, 0), |(x0, y0, _, _)| (x0, y0));
+        let query = Entry::new(i as u32, corner, b);
+        let mut lists: Vec<(&[Entry], Option<Bucket>)> = Vec::new();
+        let all: Vec<Entry>;
+        let before = |list: &[Entry]| list.partition_point(|e| (e.index as usize) < i);
+        match range {
             Some((x0, y0, x1, y1)) => {
                 for y in y0..=y1 {
                     for x in x0..=x1 {
                         if let Some(list) = self.buckets.get(&(x, y)) {
-                            lists.push((list, Some((x, y))));
+                            lists.push((&list[..before(list)], Some((x, y))));
                         }
                     }
                 }
-                lists.push((&self.oversized, None));
+                lists.push((&self.oversized[..before(&self.oversized)], None));
             }
             None => {
                 // Rare (an arc many metres long): every earlier arc, once.
-                all = (0..i as u32).collect();
+                all = (0..i)
+                    .filter_map(|j| Some(Entry::new(j as u32, corner, self.arcs[j].as_ref()?)))
+                    .collect();
                 lists.push((&all, None));
             }
         }
-        if self.cap == usize::MAX {
-            for (list, at) in lists {
-                let before = list.partition_point(|&j| (j as usize) < i);
-                out.extend(list[..before].iter().filter(|&&j| partner(j as usize, at)));
+        let mut found = 0;
+        let mut window = if self.cap == usize::MAX {
+            i
+        } else {
+            FIRST_WINDOW
+        };
+        let mut low = 0;
+        while low < i {
+            let high = low.saturating_add(window).min(i) as u32;
+            scratch.clear();
+            for (list, at) in &mut lists {
+                let take = list.partition_point(|e| e.index < high);
+                let (now, later) = list.split_at(take);
+                scratch.extend(
+                    now.iter()
+                        .filter(|e| e.taken_with(&query, *at))
+                        .map(|e| e.index),
+                );
+                *list = later;
             }
-            return;
-        }
-        // With a cap: each list scanned from its start and left at its
-        // `cap`-th overlapping arc (every overlapping arc counts here, not
-        // only those whose corner lies in the bucket, so that the `cap`
-        // lowest of all partners are among the `cap` lowest of each bucket
-        // they share with arc `i`); then the union's `cap` lowest. Against
-        // merging the lists in index order with a heap, on 0.78 M floor
-        // arcs (a loaded machine, so noisy): 50-72 s against 82 s CPU at
-        // the default cap, 12.5 s against 9.8 s with a cap of 50.
-        for (list, _) in lists {
-            let mut found = 0;
-            for &j in list {
-                if j as usize >= i {
-                    break;
+            // Each candidate once (in its corner's bucket): sorted, the
+            // ascending order.
+            scratch.sort_unstable();
+            for &j in scratch.iter() {
+                let Some(a) = &self.arcs[j as usize] else {
+                    continue;
+                };
+                pairs.clear();
+                // The lower index first, as the crossings were always
+                // computed: the same bits either way.
+                transversal_crossings(a, b, &self.threshold, pairs);
+                if pairs.is_empty() {
+                    continue;
                 }
-                if boxes_overlap(&self.boxes[j as usize], bx) {
-                    out.push(j);
-                    found += 1;
-                    if found == self.cap {
-                        break;
-                    }
+                out.extend(pairs.iter().map(|&(tj, ti)| (j, tj, ti)));
+                found += 1;
+                if found == self.cap {
+                    return;
                 }
             }
+            low = high as usize;
+            window = window.saturating_mul(2);
         }
-        out.sort_unstable();
-        out.dedup();
-        out.truncate(self.cap);
     }
 
     /// Arc `i`'s crossing parameters, sorted.
@@ -954,6 +1029,7 @@ fn weighted_median(items: &mut [(usize, u32)]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
 
     #[test]
     fn the_index_estimate_counts_the_buckets_an_arc_covers() {
@@ -1129,25 +1205,24 @@ mod tests {
     }
 
     /// Every arc's crossings by brute force over the pairs the cap allows:
-    /// for arc `i`, the `cap` lowest-indexed earlier arcs whose boxes
-    /// overlap its box.
+    /// for arc `i`, the `cap` lowest-indexed earlier arcs with at least one
+    /// transversal crossing with it (all earlier arcs tested, no boxes).
     fn brute_crossings(arcs: &[Arc], min: f64, cap: usize) -> Vec<Vec<f64>> {
         let prepared: Vec<Option<Prepared>> = arcs.iter().map(prepare).collect();
-        let bx = |p: &Prepared| [p.min.x, p.min.y, p.max.x, p.max.y];
+        let threshold = Threshold::new(min);
         let mut out: Vec<Vec<f64>> = vec![Vec::new(); arcs.len()];
         let mut pairs = Vec::new();
         for i in 0..arcs.len() {
             let Some(b) = &prepared[i] else { continue };
-            let partners = (0..i)
-                .filter(|&j| {
-                    prepared[j]
-                        .as_ref()
-                        .is_some_and(|a| boxes_overlap(&bx(a), &bx(b)))
-                })
-                .take(cap);
-            for j in partners {
+            let mut partners = 0;
+            for j in 0..i {
+                let Some(a) = &prepared[j] else { continue };
+                if partners == cap {
+                    break;
+                }
                 pairs.clear();
-                transversal_crossings(prepared[j].as_ref().unwrap(), b, min, &mut pairs);
+                transversal_crossings(a, b, &threshold, &mut pairs);
+                partners += usize::from(!pairs.is_empty());
                 for &(tj, ti) in &pairs {
                     out[j].push(tj);
                     out[i].push(ti);
@@ -1224,6 +1299,36 @@ mod tests {
     }
 
     #[test]
+    fn the_cap_counts_partners_that_cross_not_candidates() {
+        // Arcs 0, 1 and 3 of a wall-following family (centres 1 cm apart,
+        // crossing at well under a degree), arc 2 across them: with a cap
+        // of 1, arc 3's partner is arc 2, the lowest-indexed that crosses
+        // it, not arc 0, whose box overlaps its box but which does not.
+        let family = |x: f64| through((x, 0.0), (x, 1.0), 0.2);
+        let q = family(0.0).point_at(FRAC_PI_2 + 0.1);
+        let arcs = [
+            family(0.0),
+            family(0.01),
+            through((-0.9, 0.3), (q.x, q.y), 0.2),
+            family(0.03),
+        ];
+        let params = AtmParams {
+            max_partners: Some(1),
+            ..AtmParams::default()
+        };
+        let mut index = AtmIndex::new(&params);
+        index.insert_batch(&arcs);
+        assert_eq!(
+            crossings_of_index(&index),
+            brute_crossings(&arcs, params.min_crossing_angle, 1)
+        );
+        assert_eq!(index.crossings_of(3).len(), 1);
+        assert!((index.points()[3].unwrap() - q).norm() < 0.01);
+        // Arc 1 is the partner of nobody (arc 2 took arc 0): no point.
+        assert_eq!(index.points()[1], None);
+    }
+
+    #[test]
     fn an_arc_far_away_changes_no_point() {
         let arcs = scatter(200);
         let mut index = AtmIndex::new(&AtmParams::default());
@@ -1275,13 +1380,13 @@ mod tests {
         let (mut with, mut without) = (Vec::new(), Vec::new());
         let mut kept = 0;
         for min_deg in [0.0f64, 3.0, 10.0, 30.0] {
-            let min = min_deg.to_radians();
+            let min = Threshold::new(min_deg.to_radians());
             for i in 0..prepared.len() {
                 for j in i + 1..prepared.len() {
                     with.clear();
                     without.clear();
-                    crossings_with(&prepared[i], &prepared[j], min, true, &mut with);
-                    crossings_with(&prepared[i], &prepared[j], min, false, &mut without);
+                    crossings_with(&prepared[i], &prepared[j], &min, true, &mut with);
+                    crossings_with(&prepared[i], &prepared[j], &min, false, &mut without);
                     assert_eq!(with, without, "arcs {i} {j}");
                     kept += with.len();
                 }
