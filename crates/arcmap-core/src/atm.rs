@@ -39,61 +39,89 @@
 //!   mid-point instead, as the thesis's text says.
 //! - **No all-pairs scan: a persistent index.** [`AtmIndex`] lists each
 //!   arc in the buckets of a fixed square lattice ([`BUCKET_EDGE`], anchored
-//!   at the origin, not fitted to the data) that its bounding box covers;
-//!   the partners of arc `i` are the arcs `j < i` (input order) whose boxes
-//!   overlap its box, found by scanning those buckets; a pair is taken
+//!   at the origin, not fitted to the data) that its bounding box covers,
+//!   each entry with the arc's box (in `f32`, rounded outwards) and its
+//!   lower-left corner's bucket, so that a query reads one compact list per
+//!   bucket. The candidates of arc `i` are the arcs `j < i` (input order)
+//!   whose boxes overlap its box, found in those buckets; a pair is taken
 //!   only in the bucket of its boxes' overlap's lower-left corner, so it is
-//!   found once without a per-thread list of the arcs seen (the old
-//!   `vec![u32::MAX; n]` per thread). Each unordered pair
-//!   is thus intersected once, when its later arc arrives, always with the
-//!   earlier arc first (the same bits as before). The batch function
-//!   inserts all arcs into an empty index, in parallel over the arcs: one
-//!   code path for batch and online, so the same echoes one by one or in
-//!   batches of any size give the same points with any thread count. Each
-//!   arc's crossing parameters are kept sorted and its point recomputed
-//!   only when they change, so adding `k` arcs costs in proportion to `k`
-//!   and their partners, not to the arcs already there.
-//!   Before any trigonometry, the stand-in circles' crossing is tested with
-//!   dot and cross products against both spans and the threshold (exact for
-//!   circles, with margins of 0.1 rad and 0.05 rad for ellipses), which
-//!   rejects most pairs (neighbouring poses' arcs cross at a few degrees).
+//!   found once without a per-thread list of the arcs seen. Its *partners*
+//!   are the candidates with at least one transversal crossing with it.
+//!   Each unordered pair is intersected once, when its later arc arrives,
+//!   always with the earlier arc first (the same bits as before). The batch
+//!   function inserts all arcs into an empty index, in parallel over the
+//!   arcs: one code path for batch and online, so the same echoes one by
+//!   one or in batches of any size give the same points with any thread
+//!   count. Each arc's crossing parameters are kept sorted and its point
+//!   recomputed only when they change, so adding `k` arcs costs in
+//!   proportion to `k` and their candidates, not to the arcs already there.
+//!   Before any square root, the stand-in circles' crossing angle is
+//!   bounded from their centres' distance and radii (`cos = (ra^2 + rb^2 -
+//!   d^2) / 2 ra rb`, the same at both crossings), which rejects
+//!   neighbouring poses' arcs (crossing at a few degrees) and circles that
+//!   do not meet; the crossings left are tested with dot and cross products
+//!   against both spans (exact for circles, with margins of 0.1 rad and
+//!   0.05 rad for ellipses) before any trigonometry.
 //! - **Bounded work per arc.** Every crossing of every pair is needed for an
 //!   exact median, and their number grows with the square of the arc
 //!   density (the same poses measured ten times give a hundred times the
 //!   crossings). [`AtmParams::max_partners`] `= Some(k)` keeps, for each arc,
-//!   its `k` *lowest-indexed* earlier partners (a property of the pair and
-//!   the input order, not of the arrival in batches, and one that the
-//!   search can stop early for: each ascending bucket list is left at its
-//!   `k`-th overlapping arc, so the search does not scan the whole density
-//!   either). An arc can still
-//!   gain crossings from any number of later arcs that take it as a
-//!   partner. Until the index, the cap was an even subsample of the
-//!   partners *after* each arc; both take every pair when no arc has more
-//!   than `k` partners either way, as on every thesis room: with `reproduce
-//!   --seeds 2` (both sensor models, all 48 ATM runs), the most partners
-//!   before an arc were 225 and after one 202, under the default 400, so
-//!   the rooms' maps are exact and unchanged.
-//! - **Memory** is linear: per arc its prepared form, one bucket entry per
+//!   its `k` *lowest-indexed* earlier partners, the arcs before it that
+//!   cross it: a property of the pair set and the input order, not of the
+//!   arrival in batches. The search tests the candidates in ascending index
+//!   order (windows of indices doubling from 1024, each window's candidates
+//!   sorted) and stops at the `k`-th that crosses. An arc can still gain
+//!   crossings from any number of later arcs that take it as a partner.
+//!   (Until issue 8 the cap counted candidates, the arcs whose boxes
+//!   overlap: on the floor below most of them are neighbouring poses' arcs
+//!   that do not cross transversally, so with a cap of 50 only 444 k of the
+//!   0.78 M arcs got a point.) On the thesis rooms the most partners an arc
+//!   has before it is 105 (`reproduce --seeds 2 --sensor exact`, all 48 ATM
+//!   runs; the thesis sensor's pipeline runs the shared-cell variant), under
+//!   the default 128, so the rooms' maps are exact and unchanged (the
+//!   reproduction's report is the same as before, both sensors).
+//! - **Memory** is linear: per arc its prepared form, a 28-byte entry per
 //!   bucket its box covers, and its crossing parameters (at most `2 k` from
-//!   its own partners, plus those of the later arcs that chose it); no
-//!   per-thread array over all arcs. An arc whose box covers more than 1024
-//!   buckets goes to one list that every query scans, and itself scans all
-//!   earlier arcs.
-//! - **Cost, measured** (2 cores shared with other builds, so CPU seconds;
-//!   the office floor of `benches/scale.rs`, exact geometry): at 80 k
-//!   echoes the old and the new batch take 1.6 s and 1.7 s CPU uncapped,
-//!   with the same 80 416 points. At 0.78 M arcs (`ARCMAP_SCALE_POSES=25`,
-//!   ten times the density of the 80 k floor, not constant density) the
-//!   default cap 400 takes 50-72 s CPU (two runs) and 2.2 GB peak (the old
-//!   code: 85 s and 6.6 GiB per the issue), a cap of 50 takes 12.5 s CPU
-//!   and 0.59 GB; 1000 arcs more, one by one, take 0.18-0.25 s CPU and the
-//!   map of the current points 10 ms. The batch is far from the issue's
-//!   2 s: the
-//!   work is the `n k` pair tests and the sorting of the early arcs' long
-//!   crossing lists. The lowest-index cap also favours the first arcs of an
-//!   area: with `k = 50`, 444 k of the 0.78 M arcs get a point (636 k with
-//!   400). The bucket edge changes no result; 0.5 m was the fastest of
-//!   0.25, 0.5, 1 and 2 m at 0.78 M arcs.
+//!   its own partners, plus those of the later arcs that chose it, which
+//!   dominate at large `k`); no per-thread array over all arcs. An arc
+//!   whose box covers more than 1024 buckets goes to one list that every
+//!   query scans, and itself scans all earlier arcs.
+//! - **Cost, measured** on the office floor of `benches/scale.rs` (exact
+//!   geometry; `ARCMAP_SCALE_ONLY_ATM=1 ARCMAP_SCALE_POSES=N
+//!   ARCMAP_SCALE_ATM_CAP=k` with `--bench none` runs its set-up alone: one
+//!   timed batch, the arcs with a point, and the detection on the floor
+//!   grid; peak RSS by `/usr/bin/time -v`, the whole process with the
+//!   simulator and the scoring). The machine's 2 cores were shared with
+//!   other work, so wall time was between about half the CPU time and all
+//!   of it:
+//!
+//!   | arcs | cap | batch CPU | peak RSS | arcs with a point | detected |
+//!   |---|---|---|---|---|---|
+//!   | 80 k | none | 1.89 s | 283 MB | 79 392 of 79 527 | 81.4 % |
+//!   | 80 k | 16 | 1.14 s | 235 MB | 79 261 | 82.6 % |
+//!   | 80 k | 32 | 1.48 s | 255 MB | 79 361 | 83.3 % |
+//!   | 80 k | 64 | 1.82 s | 273 MB | 79 389 | 82.6 % |
+//!   | 80 k | 128 | 1.97 s | 282 MB | 79 391 | 81.6 % |
+//!   | 0.78 M | 16 | 39.6 s | 0.96 GB | 775 158 of 777 924 | 96.5 % |
+//!   | 0.78 M | 32 | 47.7 s | 1.30 GB | 777 225 | 96.5 % |
+//!   | 0.78 M | 64 | 60.8 s | 1.88 GB | 777 614 | 96.4 % |
+//!   | 0.78 M | 128 | 79.7 s | 2.88 GB | 777 679 | 96.9 % |
+//!
+//!   The mapper's own view of the 80 k floor gives the same 81.6 % at 128.
+//!   At 0.78 M arcs (ten times the density of the 80 k floor, not constant
+//!   density) nearly every arc gets a point at any of these caps, but the
+//!   crossings kept grow with `k` (the default 128 peaks at 2.9 GB, over
+//!   the issue's 1 GB; 16 stays under it), and the batch is far from the
+//!   issue's 2 s even at `k = 16`: a query reads over 4 000 list entries
+//!   and tests about 280 candidates to find its 15 partners (19 in 20 candidates cross at under 10
+//!   degrees or not at all); the profile is about 40 % the list scan,
+//!   25 % trigonometry (the Newton refinement of ellipse pairs and the
+//!   crossing parameters) and 20 % sorting (the windows' candidates and
+//!   the crossing lists). The bucket edge changes no result; 0.5 m was the
+//!   fastest of 0.25, 0.5, 1 and 2 m at 0.78 M arcs (before issue 8's
+//!   change of the cap); listing arcs only in the buckets their curves
+//!   pass, not their boxes cover, was slower (a query meets the arcs along
+//!   the same wall in every bucket it shares with them).
 //!
 //! # The thesis's variant ([`AtmVariant::ThesisSharedCells`])
 //! As `wall_foll_map` computes it: an arc's "intersections" are the cells of
@@ -156,13 +184,14 @@ pub struct AtmParams {
     pub min_crossing_angle: f64,
     /// What to do with arcs without intersections.
     pub isolated: IsolatedArcs,
-    /// Most partner arcs intersected with each arc: of the arcs before it
-    /// in input order whose boxes overlap its box, the `k` lowest-indexed
-    /// (see the module docs). `None` or `Some(0)`: all (exact, but the
-    /// number of crossings, hence the cost, grows with the square of the
-    /// arc density). Default [`DEFAULT_MAX_PARTNERS`]: not reached on the
-    /// thesis's rooms; bounds the pair work and the search when echoes
-    /// pile up.
+    /// Most partners of each arc: of the arcs before it in input order
+    /// that have at least one transversal crossing with it, the `k`
+    /// lowest-indexed (see the module docs); the search stops at the
+    /// `k`-th. `None` or `Some(0)`: all (exact, but the number of
+    /// crossings, hence the cost, grows with the square of the arc
+    /// density). Default [`DEFAULT_MAX_PARTNERS`]: not reached on the
+    /// thesis's rooms (at most 105 there); bounds the crossings kept and
+    /// the search when echoes pile up.
     pub max_partners: Option<usize>,
 }
 
@@ -177,8 +206,12 @@ impl Default for AtmParams {
     }
 }
 
-/// The default cap on partners per arc (see [`AtmParams::max_partners`]).
-pub const DEFAULT_MAX_PARTNERS: usize = 400;
+/// The default cap on partners per arc (see [`AtmParams::max_partners`]):
+/// above the 105 crossing partners that the most crossed arc of the thesis
+/// rooms has among the arcs before it (`reproduce --seeds 2 --sensor
+/// exact`; the thesis sensor's pipeline runs the shared-cell variant), so
+/// that their maps stay exact.
+pub const DEFAULT_MAX_PARTNERS: usize = 128;
 
 /// The default transversality threshold, degrees.
 pub const DEFAULT_MIN_CROSSING_ANGLE_DEG: f64 = 10.0;
@@ -535,9 +568,10 @@ const SMALL_BATCH: usize = 64;
 /// and the reflection point of every arc whose crossings changed is
 /// recomputed at once, so that [`AtmIndex::points`] is always current.
 ///
-/// The partners of arc `i` are the arcs `j < i` (in insertion order) whose
-/// bounding boxes overlap arc `i`'s; with [`AtmParams::max_partners`] `=
-/// Some(k)`, the `k` lowest-indexed of them (see the [module docs](self)).
+/// The partners of arc `i` are the arcs `j < i` (in insertion order) that
+/// have at least one transversal crossing with it; with
+/// [`AtmParams::max_partners`] `= Some(k)`, the `k` lowest-indexed of them
+/// (see the [module docs](self)).
 /// Inserting arcs one by one or in batches of any size, with any number of
 /// threads, gives the same crossings and bit-identical points as
 /// [`reflection_points`] on all of them. [`AtmVariant::ThesisSharedCells`]
@@ -654,8 +688,8 @@ fn bucket_range(b: &[f64; 4]) -> Option<(i32, i32, i32, i32)> {
 }
 
 /// A lower bound on the bytes an [`AtmIndex`] of `arcs` takes before any
-/// crossing is found: each arc's prepared form, box and lists, and its
-/// entry in every bucket its box covers (at most 1,024; beyond, one list).
+/// crossing is found: each arc's prepared form and lists, and its entry
+/// in every bucket its box covers (at most 1,024; beyond, one list).
 /// The crossings come on top, at most `2 max_partners` parameters an arc.
 /// For the memory budget (`--max-memory`), checked before the index is
 /// built: arcs with wide beams and long ranges cover many buckets.
