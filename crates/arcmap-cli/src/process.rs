@@ -66,6 +66,12 @@ pub struct ProcessArgs {
     /// 2 in the chapter 3 examples).
     #[arg(long, value_name = "N")]
     pub dm_post_passes: Option<u32>,
+    /// DM at floor scale: the maximum within windows of this many metres
+    /// along each scan line (set it to the sensor's reach, a room's size)
+    /// instead of the thesis's one maximum per whole line, which keeps only
+    /// the first wall of a floor's many along a line.
+    #[arg(long, value_name = "M")]
+    pub dm_window: Option<f64>,
     /// DM: equal maxima of a scan line go to the first in scan order (the
     /// thesis's, the default) or by the curvature of their arcs (chapter 5).
     #[arg(long, value_enum)]
@@ -216,6 +222,12 @@ fn apply_flags(
     if let Some(t) = args.dm_ties {
         params.dm.ties = t.ties();
     }
+    if let Some(m) = args.dm_window {
+        if !(m.is_finite() && m > 0.0) {
+            bail!("--dm-window must be a positive length in metres, got {m:?}");
+        }
+        params.dm.window = Some(m);
+    }
     if let Some(v) = &args.atm_variant {
         params.atm.variant = match v.to_ascii_lowercase().as_str() {
             "published" => AtmVariant::Published,
@@ -249,6 +261,9 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
             });
             if let DmLayout::Radial { centre } = params.dm.layout {
                 v["centre"] = json!([centre.x, centre.y]);
+            }
+            if let Some(m) = params.dm.window {
+                v["window_m"] = json!(m);
             }
             v
         }

@@ -1052,3 +1052,62 @@ fn unknown_flag_values_are_refused() {
         "mp-op",
     );
 }
+
+#[test]
+fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
+    let dir = scratch().join("dm-window");
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("office1x1-wf.mcap");
+    ok(&arcmap(&[
+        "simulate",
+        "--world",
+        "office1x1",
+        "--planner",
+        "wf",
+        "-o",
+        log.to_str().unwrap(),
+    ]));
+    let dm = |extra: &[&str], name: &str| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "process",
+            "-m",
+            "dm",
+            "--resolution",
+            "0.05",
+            "-i",
+            log.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        ok(&arcmap(&args));
+        report(&out)["methods"][0].clone()
+    };
+    let whole = dm(&[], "whole");
+    let windowed = dm(&["--dm-window", "5"], "windowed");
+    assert!(whole["params"].get("window_m").is_none());
+    assert_eq!(windowed["params"]["window_m"], 5.0);
+    let found = |m: &Value| m["measures"]["occupied_detection_pct"].as_f64().unwrap();
+    // One maximum per 55 m line keeps the first of the floor's walls; one
+    // per 5 m keeps those of every room along it.
+    assert!(found(&whole) < 50.0, "{whole}");
+    assert!(found(&windowed) > found(&whole) + 30.0, "{windowed}");
+    for bad in ["0", "-1", "nan", "inf"] {
+        let run = arcmap(&[
+            "process",
+            "-m",
+            "dm",
+            "-i",
+            log.to_str().unwrap(),
+            &format!("--dm-window={bad}"),
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ]);
+        assert_eq!(run.status.code(), Some(1), "{bad}");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("--dm-window"), "{err}");
+        assert!(!dir.join("bad").exists());
+    }
+}
