@@ -54,10 +54,14 @@
 //!   asked for, so a robot that never asks never pays for them. A batch
 //!   updates the tiles in parallel, each tile applying its beams in input
 //!   order, so each cell sees the same sequence as echo after echo.
-//! - ATM (the published variant): an [`atm::AtmIndex`], updated per echo:
-//!   the new arc is intersected with its partners found through the
-//!   index's fixed bucket lattice, and the points of the arcs whose
-//!   crossings changed are recomputed; a map marks the current points. The
+//! - ATM (the published variant): an [`atm::AtmIndex`], brought up to date
+//!   when an ATM map is asked for (the one costly state no other map
+//!   reads: about 80 s CPU at 0.78 M floor echoes): each arc added since
+//!   is intersected with its partners found through the index's fixed
+//!   bucket lattice, and the points of the arcs whose crossings changed
+//!   are recomputed; a map marks the current points. The index gives the
+//!   same points for arcs inserted one by one or in batches of any size, so
+//!   when the map is asked for changes nothing. The
 //!   thesis's shared-cell variant ([`atm::AtmVariant::ThesisSharedCells`],
 //!   the reproduction path) runs over all arcs on request.
 //! - PM: the same arcs; a map marks each arc's line-of-sight point.
@@ -577,6 +581,55 @@ fn copy_cells(inputs: &[&[u16]], out: &mut [u16]) {
 /// A tile's place on the lattice: column and row of tiles.
 type TileKey = (usize, usize);
 
+/// ATM's index, behind a lock so that [`Mapper::map`] can insert the arcs
+/// added since the last ATM map through `&self`.
+#[derive(Debug)]
+struct AtmState {
+    index: Mutex<atm::AtmIndex>,
+    params: AtmParams,
+}
+
+impl Clone for AtmState {
+    fn clone(&self) -> AtmState {
+        AtmState {
+            index: Mutex::new(self.lock().clone()),
+            params: self.params,
+        }
+    }
+}
+
+impl AtmState {
+    fn new(params: &AtmParams) -> AtmState {
+        AtmState {
+            index: Mutex::new(atm::AtmIndex::new(params)),
+            params: *params,
+        }
+    }
+
+    /// The index. A panic inside an insertion (a bug) may have left it
+    /// half-updated: it is then started afresh, and the next call inserts
+    /// every arc again.
+    fn lock(&self) -> MutexGuard<'_, atm::AtmIndex> {
+        self.index.lock().unwrap_or_else(|poisoned| {
+            let mut index = poisoned.into_inner();
+            *index = atm::AtmIndex::new(&self.params);
+            self.index.clear_poison();
+            index
+        })
+    }
+
+    /// The index with every arc of `arcs` inserted, in order (the ones it
+    /// holds are the first of them).
+    fn brought_up_to(&self, arcs: &[Arc]) -> MutexGuard<'_, atm::AtmIndex> {
+        let mut index = self.lock();
+        let held = index.len();
+        if held < arcs.len() {
+            index.insert_batch(&arcs[held..]);
+        }
+        index
+    }
+}
+
 /// BU's p_E array and the cones not yet applied to it (the occupancy grid
 /// is its only reader), behind a lock so that
 /// [`Mapper::occupancy_grid`] can apply them through `&self`.
@@ -777,8 +830,9 @@ pub struct Mapper {
     /// `None` with `occupied`.
     empty: Option<Emptiness>,
     arcs: Vec<Arc>,
-    /// ATM's crossings and points, for the published variant.
-    atm: Option<atm::AtmIndex>,
+    /// ATM's crossings and points, for the published variant: the arcs
+    /// are inserted when an ATM map is asked for.
+    atm: Option<AtmState>,
     /// TBF's readings, one per echo, in order.
     readings: Vec<tbf::Reading>,
     echo_count: usize,
@@ -849,7 +903,7 @@ impl Mapper {
         };
         // process::prepare's mapper (no BU) times ATM itself from the arcs.
         let atm = (keep_bu && params.atm.variant == atm::AtmVariant::Published)
-            .then(|| atm::AtmIndex::new(&params.atm));
+            .then(|| AtmState::new(&params.atm));
         Ok(Mapper {
             votes: Store::new(&lattice, tiled)?,
             groups,
@@ -963,9 +1017,6 @@ impl Mapper {
         self.clock += 1;
         self.add_votes(&cells, &[(ready.group, cells.len())]);
         self.add_beams(std::slice::from_ref(&ready));
-        if let Some(index) = &mut self.atm {
-            index.insert(&ready.arc);
-        }
         self.arcs.push(ready.arc);
         self.readings.push(ready.reading);
         self.echo_count += 1;
@@ -1011,11 +1062,7 @@ impl Mapper {
             }
         }
         self.add_beams(&ready);
-        let first = self.arcs.len();
         self.arcs.extend(ready.iter().map(|r| r.arc));
-        if let Some(index) = &mut self.atm {
-            index.insert_batch(&self.arcs[first..]);
-        }
         self.readings.extend(ready.iter().map(|r| r.reading));
         self.echo_count += echoes.len();
         Ok(())
@@ -1192,7 +1239,7 @@ impl Mapper {
             Method::Atm => {
                 let spec = self.spec()?;
                 let map: BinaryMap = match &self.atm {
-                    Some(index) => index.map(&spec),
+                    Some(state) => state.brought_up_to(&self.arcs).map(&spec),
                     None => atm::transversal_median(&self.arcs, &spec, &p.atm),
                 };
                 ProcessedMap::Binary(atm::dilate_for_scoring(&map))
@@ -1384,7 +1431,8 @@ mod tests {
             end += burst.len();
             let mut fresh = Mapper::new(0.01, Params::default()).unwrap();
             fresh.add_batch(&echoes[..end]).unwrap();
-            for method in [Method::Vt, Method::Mp, Method::Dm, Method::Bu] {
+            // ATM's index catches up with the arcs added since its last map.
+            for method in [Method::Vt, Method::Mp, Method::Dm, Method::Bu, Method::Atm] {
                 assert!(
                     m.map(method).unwrap() == fresh.map(method).unwrap(),
                     "{method}, burst {k}"
