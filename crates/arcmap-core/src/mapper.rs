@@ -85,11 +85,15 @@
 //! - MP: the morphology over the whole refreshed vote view.
 //! - DM: the directional maximum over the whole refreshed group views
 //!   (windowed or whole-line scans read every line).
-//! - ATM, PM and TBF: as above, from the arcs or readings.
+//! - ATM (published): the arcs added since its last map inserted into its
+//!   index (their partners' crossings), then the points marked.
+//! - ATM (thesis variant), PM and TBF: as above, from all the arcs or
+//!   readings.
 //!
-//! [`Mapper::map`] takes `&self`: the views sit behind a [`Mutex`], so a
-//! mapper can be shared by reference (`Sync`), concurrent refreshes take
-//! turns, and a clone copies the views. A fixed-grid mapper
+//! [`Mapper::map`] and [`Mapper::occupancy_grid`] take `&self`: the views,
+//! ATM's index and BU's queued cones sit behind [`Mutex`]es, so a mapper
+//! can be shared by reference (`Sync`), concurrent refreshes take turns,
+//! and a clone copies them. A fixed-grid mapper
 //! ([`Mapper::with_grid`], used once by `process::prepare`) keeps no views:
 //! each map reads its whole arrays.
 //!
