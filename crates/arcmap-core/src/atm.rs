@@ -1191,13 +1191,8 @@ mod tests {
 
     fn scatter(n: usize) -> Vec<Arc> {
         // Deterministic pseudo-random arcs (an LCG), circles and ellipses.
-        let mut s = 12345u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_rng::Lcg(12345);
+        let mut next = || rng.unit();
         (0..n)
             .map(|k| {
                 let centre = Point2::new(next() * 2.0 - 1.0, next() * 2.0 - 1.0);

@@ -746,13 +746,8 @@ mod tests {
         // bistatic, both arrays, both bistatic models) against the same
         // per-cell test run over the whole grid without any culling.
         let sp = GridSpec::new(Point2::new(-1.0, -1.0), 0.02, 100, 100).unwrap();
-        let mut seed = 7u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_rng::Lcg(7);
+        let mut next = || rng.unit();
         let mut cells = 0;
         for k in 0..300 {
             let at = Point2::new(next() - 0.5, next() - 0.5);
@@ -800,13 +795,8 @@ mod tests {
 
     #[test]
     fn the_sight_angle_is_the_c_librarys_atan2_within_two_ulps() {
-        let mut seed = 11u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_rng::Lcg(11);
+        let mut next = || rng.unit();
         let mut worst = 0.0f64;
         for k in 0..200_000 {
             // Angles over the whole half-plane along > 0, denser near 0.

@@ -995,16 +995,7 @@ mod tests {
         GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap()
     }
 
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> u64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            self.0 >> 33
-        }
-    }
+    use crate::test_rng::Lcg;
 
     #[test]
     fn windows_are_whole_lines_when_long_enough_and_each_keeps_its_first_maximum() {
@@ -1045,7 +1036,7 @@ mod tests {
         let mut rng = Lcg(seed);
         let votes = (0..w * h)
             .map(|_| {
-                let x = rng.next() % 10;
+                let x = (rng.next_u64() >> 33) % 10;
                 if x < 6 {
                     0
                 } else {
@@ -1200,8 +1191,8 @@ mod tests {
         let (w, h) = (30.0, 20.0);
         let mut rng = Lcg(7);
         for _ in 0..300 {
-            let scale = [1.0, 10.0, 1e3, 1e6][(rng.next() % 4) as usize];
-            let u = |r: &mut Lcg| (r.next() % 2001) as f64 / 1000.0 - 1.0;
+            let scale = [1.0, 10.0, 1e3, 1e6][((rng.next_u64() >> 33) % 4) as usize];
+            let u = |r: &mut Lcg| ((r.next_u64() >> 33) % 2001) as f64 / 1000.0 - 1.0;
             let (cx, cy) = (
                 15.0 + u(&mut rng) * 40.0 * scale,
                 10.0 + u(&mut rng) * 40.0 * scale,

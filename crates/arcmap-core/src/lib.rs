@@ -59,3 +59,27 @@ pub use world::World;
 
 /// The version of arcmap that wrote a log or a report.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The tests' deterministic pseudo-random numbers: Knuth's MMIX linear
+/// congruential generator, one copy for every module's tests.
+#[cfg(test)]
+pub(crate) mod test_rng {
+    /// The generator's state.
+    pub(crate) struct Lcg(pub(crate) u64);
+
+    impl Lcg {
+        /// The next state.
+        pub(crate) fn next_u64(&mut self) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            self.0
+        }
+
+        /// A number in `[0, 1)` from the state's top 53 bits.
+        pub(crate) fn unit(&mut self) -> f64 {
+            (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+}

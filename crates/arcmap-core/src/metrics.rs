@@ -713,13 +713,8 @@ mod tests {
         // inner radii before and inside it: no sample outside
         // `samples_on_grid` falls on a cell.
         let spec = GridSpec::new(crate::Point2::new(-1.0, 2.0), 0.05, 40, 30).unwrap();
-        let mut seed = 11u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 33) as f64 / (1u64 << 31) as f64
-        };
+        let mut rng = crate::test_rng::Lcg(11);
+        let mut next = || (rng.next_u64() >> 33) as f64 / (1u64 << 31) as f64;
         for _ in 0..400 {
             let far = [0.5, 3.0, 50.0][(next() * 3.0) as usize];
             let centre = crate::Point2::new(

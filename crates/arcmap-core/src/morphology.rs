@@ -739,22 +739,13 @@ mod tests {
         cur
     }
 
-    struct Lcg(u64);
-    impl Lcg {
-        fn bit(&mut self, p: f64) -> bool {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) < p
-        }
-    }
+    use crate::test_rng::Lcg;
 
     fn random(w: usize, h: usize, p: f64, seed: u64) -> BinaryImage {
         let mut rng = Lcg(seed);
         let mut img = BinaryImage::new(w, h);
         for px in img.pixels.iter_mut() {
-            *px = rng.bit(p);
+            *px = rng.unit() < p;
         }
         img
     }

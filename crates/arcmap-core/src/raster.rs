@@ -499,20 +499,20 @@ mod tests {
         let mut differ = 0;
         let n = 3000;
         for k in 0..n {
-            let a = 0.04 + rng.next() * 4.0;
+            let a = 0.04 + rng.unit() * 4.0;
             let b = if k % 2 == 0 {
                 a
             } else {
                 (a * a - 0.045f64.powi(2)).max(1e-4).sqrt()
             };
-            let start = rng.next() * 20.0 - 10.0;
+            let start = rng.unit() * 20.0 - 10.0;
             let arc = Arc {
-                centre: Point2::new(rng.next() * 12.0 - 1.0, rng.next() * 10.0 - 1.0),
+                centre: Point2::new(rng.unit() * 12.0 - 1.0, rng.unit() * 10.0 - 1.0),
                 a,
                 b,
-                axis: rng.next() * 7.0 - 3.5,
+                axis: rng.unit() * 7.0 - 3.5,
                 start,
-                end: start + rng.next() * 0.8,
+                end: start + rng.unit() * 0.8,
             };
             let mut got = cells_of(&arc, &g);
             let mut want: Vec<(i64, i64)> = reference_cells(&arc, &g)
@@ -565,37 +565,27 @@ mod tests {
         dx.abs() <= 1 && dy.abs() <= 1 && (dx, dy) != (0, 0)
     }
 
-    /// A tiny deterministic generator (tests must not depend on a crate).
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    use crate::test_rng::Lcg;
 
     #[test]
     fn random_arcs_are_connected_unique_and_on_the_curve() {
         let g = spec(300, 240);
         let mut rng = Lcg(7);
         for k in 0..3000 {
-            let a = 0.02 + rng.next() * 2.0;
-            let b = if rng.next() < 0.4 {
+            let a = 0.02 + rng.unit() * 2.0;
+            let b = if rng.unit() < 0.4 {
                 a
             } else {
-                a * (0.05 + 0.95 * rng.next())
+                a * (0.05 + 0.95 * rng.unit())
             };
-            let start = rng.next() * 20.0 - 10.0;
+            let start = rng.unit() * 20.0 - 10.0;
             let arc = Arc {
-                centre: Point2::new(rng.next() * 4.0 - 0.5, rng.next() * 3.4 - 0.5),
+                centre: Point2::new(rng.unit() * 4.0 - 0.5, rng.unit() * 3.4 - 0.5),
                 a,
                 b,
-                axis: rng.next() * 7.0 - 3.5,
+                axis: rng.unit() * 7.0 - 3.5,
                 start,
-                end: start + rng.next() * if rng.next() < 0.2 { 7.0 } else { 0.8 },
+                end: start + rng.unit() * if rng.unit() < 0.2 { 7.0 } else { 0.8 },
             };
             let cells = cells_of(&arc, &g);
             check_connected_unique(&cells, &g);
@@ -627,10 +617,10 @@ mod tests {
         let g = spec(1000, 800);
         let mut rng = Lcg(3);
         for k in 0..4000 {
-            let bearing = rng.next() * 20.0 - 10.0;
-            let centre = Point2::new(rng.next() * 12.0 - 1.0, rng.next() * 10.0 - 1.0);
+            let bearing = rng.unit() * 20.0 - 10.0;
+            let centre = Point2::new(rng.unit() * 12.0 - 1.0, rng.unit() * 10.0 - 1.0);
             let arc = if k % 2 == 0 {
-                let r = 0.057 + rng.next() * 4.95;
+                let r = 0.057 + rng.unit() * 4.95;
                 let h = 12.5_f64.to_radians();
                 Arc {
                     centre,
@@ -641,7 +631,7 @@ mod tests {
                     end: bearing + h,
                 }
             } else {
-                let a = 0.0455 + rng.next() * 4.95;
+                let a = 0.0455 + rng.unit() * 4.95;
                 let h = 20_f64.to_radians();
                 Arc {
                     centre,
@@ -661,13 +651,13 @@ mod tests {
         let g = spec(400, 400);
         let mut rng = Lcg(11);
         for _ in 0..300 {
-            let a = 0.05 + rng.next() * 1.5;
-            let start = rng.next() * TAU;
+            let a = 0.05 + rng.unit() * 1.5;
+            let start = rng.unit() * TAU;
             let arc = Arc {
                 centre: Point2::new(2.0, 2.0),
                 a,
-                b: a * (0.3 + 0.7 * rng.next()),
-                axis: rng.next() * TAU,
+                b: a * (0.3 + 0.7 * rng.unit()),
+                axis: rng.unit() * TAU,
                 start,
                 end: start + 0.7,
             };
