@@ -468,16 +468,11 @@ impl<T: Copy + Default> Store<T> {
             .map(|(&key, _)| key)
     }
 
-    /// The range of tiles written, `(min col, min row, max col, max row)`.
-    fn tile_bounds(&self) -> Option<(usize, usize, usize, usize)> {
+    /// The range of tiles written.
+    fn tile_bounds(&self) -> Option<TileBox> {
         match self {
             Store::Dense(_) => None,
-            Store::Tiled(tiles) => tiles.keys().fold(None, |b, &(c, r)| {
-                Some(match b {
-                    None => (c, r, c, r),
-                    Some((c0, r0, c1, r1)) => (c0.min(c), r0.min(r), c1.max(c), r1.max(r)),
-                })
-            }),
+            Store::Tiled(tiles) => tiles.keys().map(|&(c, r)| (c, r, c, r)).reduce(union),
         }
     }
 
@@ -491,24 +486,44 @@ impl<T: Copy + Default> Store<T> {
     }
 }
 
-/// A growing mapper's dense views (see the module docs, "Refresh"),
-/// behind a lock so that [`Mapper::map`] can refresh them through `&self`;
-/// a clone copies them.
+/// State that `&self` methods bring up to date (the dense views, BU's
+/// queued cones, ATM's index), behind a lock so that a mapper can be
+/// shared by reference and concurrent callers take turns; a clone copies
+/// it.
 #[derive(Debug, Default)]
-struct Views(Mutex<ViewSet>);
+struct Shared<T>(Mutex<T>);
 
-impl Clone for Views {
-    fn clone(&self) -> Views {
-        Views(Mutex::new(self.lock().clone()))
+impl<T: Clone> Clone for Shared<T> {
+    fn clone(&self) -> Shared<T> {
+        Shared(Mutex::new(self.lock().clone()))
     }
 }
 
-impl Views {
-    /// The views; a refresh that panicked left them consistent (a view's
-    /// clock moves only once it is complete), so a poisoned lock is taken
-    /// over.
-    fn lock(&self) -> MutexGuard<'_, ViewSet> {
+impl<T> Shared<T> {
+    fn new(value: T) -> Shared<T> {
+        Shared(Mutex::new(value))
+    }
+
+    /// The state as a panic while it was held (a bug) left it: the views
+    /// are consistent (a view's clock moves only once it is complete), and
+    /// BU's queue is taken before its cones are applied, so such a panic
+    /// loses those cones rather than applying them twice.
+    fn lock(&self) -> MutexGuard<'_, T> {
         self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The state, replaced by `fresh()` after a panic while it was held.
+    fn lock_or_fresh(&self, fresh: impl FnOnce() -> T) -> MutexGuard<'_, T> {
+        self.0.lock().unwrap_or_else(|poisoned| {
+            let mut state = poisoned.into_inner();
+            *state = fresh();
+            self.0.clear_poison();
+            state
+        })
+    }
+
+    fn get_mut(&mut self) -> &mut T {
+        self.0.get_mut().unwrap_or_else(|e| e.into_inner())
     }
 }
 
@@ -585,18 +600,25 @@ fn copy_cells(inputs: &[&[u16]], out: &mut [u16]) {
 /// A tile's place on the lattice: column and row of tiles.
 type TileKey = (usize, usize);
 
-/// ATM's index, behind a lock so that [`Mapper::map`] can insert the arcs
-/// added since the last ATM map through `&self`.
+/// A range of tiles, `(min col, min row, max col, max row)`, inclusive.
+type TileBox = (usize, usize, usize, usize);
+
+/// The smallest range of tiles holding both.
+fn union(a: TileBox, b: TileBox) -> TileBox {
+    (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
+}
+
+/// ATM's index, which [`Mapper::map`] brings up to date through `&self`.
 #[derive(Debug)]
 struct AtmState {
-    index: Mutex<atm::AtmIndex>,
+    index: Shared<atm::AtmIndex>,
     params: AtmParams,
 }
 
 impl Clone for AtmState {
     fn clone(&self) -> AtmState {
         AtmState {
-            index: Mutex::new(self.lock().clone()),
+            index: Shared::new(self.lock().clone()),
             params: self.params,
         }
     }
@@ -605,7 +627,7 @@ impl Clone for AtmState {
 impl AtmState {
     fn new(params: &AtmParams) -> AtmState {
         AtmState {
-            index: Mutex::new(atm::AtmIndex::new(params)),
+            index: Shared::new(atm::AtmIndex::new(params)),
             params: *params,
         }
     }
@@ -614,12 +636,8 @@ impl AtmState {
     /// half-updated: it is then started afresh, and the next call inserts
     /// every arc again.
     fn lock(&self) -> MutexGuard<'_, atm::AtmIndex> {
-        self.index.lock().unwrap_or_else(|poisoned| {
-            let mut index = poisoned.into_inner();
-            *index = atm::AtmIndex::new(&self.params);
-            self.index.clear_poison();
-            index
-        })
+        self.index
+            .lock_or_fresh(|| atm::AtmIndex::new(&self.params))
     }
 
     /// The index with every arc of `arcs` inserted, in order (the ones it
@@ -635,14 +653,14 @@ impl AtmState {
 }
 
 /// BU's p_E array and the cones not yet applied to it (the occupancy grid
-/// is its only reader), behind a lock so that
-/// [`Mapper::occupancy_grid`] can apply them through `&self`.
-#[derive(Debug)]
+/// is its only reader), which [`Mapper::occupancy_grid`] applies through
+/// `&self`.
+#[derive(Debug, Clone)]
 struct Emptiness {
-    state: Mutex<EmptyState>,
-    /// Tiles of every queued or applied cone's cell box, `(min col, min
-    /// row, max col, max row)`: the tiles the array has or will have.
-    bounds: Option<(usize, usize, usize, usize)>,
+    state: Shared<EmptyState>,
+    /// Tiles of every queued or applied cone's cell box: the tiles the
+    /// array has or will have.
+    bounds: Option<TileBox>,
 }
 
 #[derive(Debug, Clone)]
@@ -651,19 +669,10 @@ struct EmptyState {
     pending: Vec<bu::Beam>,
 }
 
-impl Clone for Emptiness {
-    fn clone(&self) -> Emptiness {
-        Emptiness {
-            state: Mutex::new(self.lock().clone()),
-            bounds: self.bounds,
-        }
-    }
-}
-
 impl Emptiness {
     fn new(store: Store<f64>) -> Emptiness {
         Emptiness {
-            state: Mutex::new(EmptyState {
+            state: Shared::new(EmptyState {
                 store,
                 pending: Vec::new(),
             }),
@@ -671,28 +680,12 @@ impl Emptiness {
         }
     }
 
-    /// The state. The queue is taken before its cones are applied, so a
-    /// panic inside BU (a bug: valid beams do not panic) would lose those
-    /// cones rather than apply them twice; the lock is then taken over so
-    /// that the other maps keep working.
-    fn lock(&self) -> MutexGuard<'_, EmptyState> {
-        self.state.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
     fn queue(&mut self, beams: impl Iterator<Item = bu::Beam>, lattice: &GridSpec) {
-        let state = self.state.get_mut().unwrap_or_else(|e| e.into_inner());
+        let state = self.state.get_mut();
         for beam in beams {
             let (c0, r0, c1, r1) = beam.cell_box(lattice);
             let tiles = (c0 / TILE, r0 / TILE, c1 / TILE, r1 / TILE);
-            self.bounds = Some(match self.bounds {
-                None => tiles,
-                Some((a, b, c, d)) => (
-                    a.min(tiles.0),
-                    b.min(tiles.1),
-                    c.max(tiles.2),
-                    d.max(tiles.3),
-                ),
-            });
+            self.bounds = Some(self.bounds.map_or(tiles, |b| union(b, tiles)));
             state.pending.push(beam);
         }
     }
@@ -704,7 +697,7 @@ impl Emptiness {
         params: &BuParams,
         stamp: u64,
     ) -> MutexGuard<'_, EmptyState> {
-        let mut state = self.lock();
+        let mut state = self.state.lock();
         if !state.pending.is_empty() {
             let pending = std::mem::take(&mut state.pending);
             apply_beams_to_store(
@@ -720,7 +713,7 @@ impl Emptiness {
     }
 
     fn bytes(&self) -> usize {
-        let state = self.lock();
+        let state = self.state.lock();
         state.store.bytes() + state.pending.len() * std::mem::size_of::<bu::Beam>()
     }
 }
@@ -844,7 +837,7 @@ pub struct Mapper {
     /// tick of their last change.
     clock: u64,
     /// A growing mapper's dense views, kept between refreshes.
-    views: Views,
+    views: Shared<ViewSet>,
 }
 
 /// Rasterized arcs: their cells (lattice indices, arc after arc) and, per
@@ -929,7 +922,7 @@ impl Mapper {
             readings: Vec::new(),
             echo_count: 0,
             clock: 0,
-            views: Views::default(),
+            views: Shared::default(),
         })
     }
 
@@ -1116,7 +1109,7 @@ impl Mapper {
             .chain(self.occupied.iter().map(Store::tile_bounds))
             .chain(self.empty.iter().map(|e| e.bounds))
             .flatten()
-            .reduce(|(a, b, c, d), (e, f, g, h)| (a.min(e), b.min(f), c.max(g), d.max(h)));
+            .reduce(union);
         let origin_tile = REACH / TILE;
         let (c0, r0, c1, r1) =
             bounds.unwrap_or((origin_tile, origin_tile, origin_tile, origin_tile));
