@@ -68,6 +68,7 @@ use crate::echo::Echo;
 use crate::geometry::Point2;
 use crate::grid::GridSpec;
 use crate::map::Map;
+use crate::raster::floor_i64;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -452,8 +453,10 @@ fn row_factors(
     let top = beam.range - eps;
     let per_empty = 1.0 / (top - params.r_min);
     for &(x0, x1) in &spans[..n] {
-        let c0 = (-floor_within_grid(-to_col(x0.max(x_lo)))).max(min_col);
-        let c1 = floor_within_grid(to_col(x1.min(x_hi))).min(max_col);
+        // raster's `floor` without a libm call (4 % of BU's time); it
+        // saturates far beyond the grid, which the clamps absorb.
+        let c0 = (-(floor_i64(-to_col(x0.max(x_lo))) as f64)).max(min_col);
+        let c1 = (floor_i64(to_col(x1.min(x_hi))) as f64).min(max_col);
         if c1 < c0 {
             continue;
         }
@@ -503,21 +506,6 @@ fn row_factors(
                 apply(col, q);
             }
         }
-    }
-}
-
-/// `x.floor()` where that is a column index or far beyond the grid (its
-/// caller clamps to the grid): by a conversion, which the baseline x86-64
-/// target does in one instruction where `floor` is a software routine
-/// (4 % of BU's time).
-#[inline]
-fn floor_within_grid(x: f64) -> f64 {
-    // Exact for |x| < 2^63; beyond, saturates, which the clamp absorbs.
-    let t = x as i64 as f64;
-    if t > x {
-        t - 1.0
-    } else {
-        t
     }
 }
 

@@ -74,7 +74,7 @@ thread_local! {
 /// `floor` as an integer without a libm call (baseline x86-64 has no
 /// rounding instruction); exact for |x| < 2^53, saturating beyond.
 #[inline(always)]
-fn floor_i64(x: f64) -> i64 {
+pub(crate) fn floor_i64(x: f64) -> i64 {
     let t = x as i64;
     t - ((t as f64) > x) as i64
 }
