@@ -515,7 +515,7 @@ fn row_factors(
 /// within two units in the last place of the C library's `atan2` (tested),
 /// without the call and its error handling (see the module docs, "Speed").
 #[inline]
-pub(crate) fn sight_angle(across: f64, along: f64) -> f64 {
+fn sight_angle(across: f64, along: f64) -> f64 {
     const P: [f64; 5] = [
         -8.750_608_600_031_904e-1,
         -1.615_753_718_733_365e1,
