@@ -17,6 +17,8 @@
 //! `ARCMAP_SCALE_POSES=N` poses per room side (default 8: about 10^5 echoes;
 //! 25 gives about 10^6); `ARCMAP_SCALE_WINDOW=M` DM's window in metres;
 //! `ARCMAP_SCALE_ATM_CAP=K` ATM's `max_partners` (0: none);
+//! `ARCMAP_SCALE_LOG=PATH` also writes the simulated floor as an echo log
+//! (for `arcmap process -i PATH`);
 //! `ARCMAP_SCALE_ONLY_ATM=1` skips the mappers: the set-up then times one
 //! ATM batch, prints how many arcs get a point and its detection on the
 //! fixed floor grid, and only the two ATM benchmarks run.
@@ -153,6 +155,11 @@ fn benches(c: &mut Criterion) {
         poses(per_side),
     )
     .unwrap_or_else(|e| panic!("simulate: {e}"));
+    if let Some(path) = std::env::var_os("ARCMAP_SCALE_LOG") {
+        arcmap_core::echolog::write_echo_set_file(&set, &path)
+            .unwrap_or_else(|e| panic!("writing the log: {e}"));
+        eprintln!("scale: wrote {} echoes to {path:?}", set.echoes.len());
+    }
     let echoes = set.echoes;
     let (extra, first) = echoes.split_at(1000);
     // DM's window, metres (ARCMAP_SCALE_WINDOW): by default one room, the
