@@ -188,8 +188,18 @@ fn benches(c: &mut Criterion) {
         let mut index = AtmIndex::new(&p.atm);
         timed(&what, || index.insert_batch(&arcs));
         let map = atm::dilate_for_scoring(&index.map(&floor));
+        // FNV-1a over the points' bits: the same hash before and after a
+        // change to the index is the same points, bit for bit.
+        let hash = index
+            .points()
+            .iter()
+            .fold(0xcbf2_9ce4_8422_2325_u64, |h, p| {
+                let bits = p.map_or([u64::MAX; 2], |p| [p.x.to_bits(), p.y.to_bits()]);
+                bits.iter()
+                    .fold(h, |h, b| (h ^ b).wrapping_mul(0x0100_0000_01b3))
+            });
         eprintln!(
-            "scale: atm: {} arcs with a point, {:.1}% of the true faces detected (floor grid)",
+            "scale: atm: {} arcs with a point (hash {hash:016x}), {:.1}% of the true faces detected (floor grid)",
             index.points().iter().flatten().count(),
             metrics::evaluate(&map, &world).occupied_detection_pct
         );

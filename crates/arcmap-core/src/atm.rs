@@ -41,11 +41,16 @@
 //!   arc in the buckets of a fixed square lattice ([`BUCKET_EDGE`], anchored
 //!   at the origin, not fitted to the data) that its bounding box covers,
 //!   each entry with the arc's box (in `f32`, rounded outwards) and its
-//!   lower-left corner's bucket, so that a query reads one compact list per
-//!   bucket. The candidates of arc `i` are the arcs `j < i` (input order)
-//!   whose boxes overlap its box, found in those buckets; a pair is taken
-//!   only in the bucket of its boxes' overlap's lower-left corner, so it is
-//!   found once without a per-thread list of the arcs seen. Its *partners*
+//!   stand-in circle, so that a query reads compact lists and touches an
+//!   arc's prepared form only when both pass. The candidates of arc `i` are
+//!   the arcs `j < i` (input order) whose boxes overlap its box, found in
+//!   those buckets, and whose stand-in circles can cross at the
+//!   transversality angle (the test below); a pair is taken only in the
+//!   bucket of its boxes' overlap's lower-left corner, and each bucket
+//!   keeps four lists by where its arcs' corners are (its own column or
+//!   not, its own row or not), so a query reads only the lists whose pairs
+//!   it takes there: each pair is read once, with no per-thread list of
+//!   the arcs seen. Its *partners*
 //!   are the candidates with at least one transversal crossing with it.
 //!   Each unordered pair is intersected once, when its later arc arrives,
 //!   always with the earlier arc first (the same bits as before). The batch
@@ -478,6 +483,17 @@ impl Threshold {
     }
 }
 
+/// Whether circles about `ca` and `cb` of radii `ra` and `rb` cross (if at
+/// all) at an angle whose cosine is at most `cos_min`: they cross at the
+/// same angle at both points, the angle between the radii there, whose
+/// cosine is `(ra^2 + rb^2 - d^2) / (2 ra rb)`. No square root; `|cos| >
+/// 1` is no crossing.
+#[inline]
+fn circles_may_cross(ca: Point2, ra: f64, cb: Point2, rb: f64, cos_min: f64) -> bool {
+    let d2 = (ca - cb).norm_squared();
+    (ra * ra + rb * rb - d2).abs() <= 2.0 * ra * rb * cos_min
+}
+
 /// The transversal intersections of two prepared arcs, as parameter pairs.
 fn transversal_crossings(a: &Prepared, b: &Prepared, th: &Threshold, out: &mut Vec<(f64, f64)>) {
     crossings_with(a, b, th, true, out)
@@ -498,8 +514,7 @@ fn crossings_with(
         // points, the angle between the radii there: its cosine is
         // (ra^2 + rb^2 - d^2) / (2 ra rb). Below the prefilter's angle (or
         // with no crossing, |cos| > 1), no square root is taken.
-        let d2 = (a.circle_centre - b.circle_centre).norm_squared();
-        if (ra * ra + rb * rb - d2).abs() > 2.0 * ra * rb * th.cos_pre[kind] {
+        if !circles_may_cross(a.circle_centre, ra, b.circle_centre, rb, th.cos_pre[kind]) {
             return;
         }
     }
@@ -602,7 +617,7 @@ pub struct AtmIndex {
     arcs: Vec<Option<Prepared>>,
     /// Bucket (column, row) -> the arcs whose box covers it, ascending,
     /// with their boxes, so that a query's box tests read one compact list.
-    buckets: HashMap<Bucket, Vec<Entry>>,
+    buckets: HashMap<Bucket, Lists>,
     /// Arcs covering too many buckets, ascending.
     oversized: Vec<Entry>,
     /// Per arc, its transversal crossing parameters, sorted by `total_cmp`.
@@ -614,20 +629,25 @@ pub struct AtmIndex {
 /// A bucket's (column, row) on the lattice.
 type Bucket = (i32, i32);
 
-/// An arc in a bucket list: its index, the bucket of its box's lower-left
-/// corner (unused in the oversized list), and its box as (min x, min y,
-/// max x, max y) rounded outwards to `f32` (a box test on these lets
-/// through every pair whose exact boxes overlap, and a few more, which the
-/// crossing test then rejects: it only saves work).
+/// An arc in a bucket list: its stand-in circle (for the cheap
+/// crossing-angle test, in the same `f64`s as [`Prepared`]), its box as
+/// (min x, min y, max x, max y) rounded outwards to `f32` (a box test on
+/// these lets through every pair whose exact boxes overlap, and a few
+/// more, which the crossing test then rejects: it only saves work), its
+/// index, and whether it is an exact circle. A query reads these alone
+/// until a pair passes both tests: the arcs' prepared forms, scattered in
+/// memory, are read for the few candidates left.
 #[derive(Debug, Clone, Copy)]
 struct Entry {
-    index: u32,
-    corner: Bucket,
+    centre: [f64; 2],
+    radius: f64,
     bounds: [f32; 4],
+    index: u32,
+    exact_circle: bool,
 }
 
 impl Entry {
-    fn new(index: u32, corner: Bucket, p: &Prepared) -> Entry {
+    fn new(index: u32, p: &Prepared) -> Entry {
         let down = |v: f64| {
             let f = v as f32;
             if f as f64 > v {
@@ -645,27 +665,47 @@ impl Entry {
             }
         };
         Entry {
-            index,
-            corner,
+            centre: [p.circle_centre.x, p.circle_centre.y],
+            radius: p.circle_radius,
             bounds: [down(p.min.x), down(p.min.y), up(p.max.x), up(p.max.y)],
+            index,
+            exact_circle: p.exact_circle,
         }
     }
 
-    /// Whether the pair of this entry, found in bucket `at` (`None`: a
-    /// list that holds each arc once), and the query `q` is taken there:
-    /// their boxes overlap and `at` is the bucket of the overlap's
-    /// lower-left corner (a bucket both boxes cover), so that each pair is
-    /// taken in one bucket only, without a list of the arcs seen.
-    fn taken_with(&self, q: &Entry, at: Option<Bucket>) -> bool {
-        if let Some((x, y)) = at {
-            // The overlap's corner is the larger of the two corners, and its
-            // bucket the larger of their buckets (floor is monotone).
-            if self.corner.0.max(q.corner.0) != x || self.corner.1.max(q.corner.1) != y {
-                return false;
-            }
-        }
+    /// Whether this (earlier) arc and the query `q` may cross
+    /// transversally: their boxes overlap, and their stand-in circles
+    /// pass [`circles_may_cross`] (the very test, on the very values, that
+    /// [`transversal_crossings`] starts with).
+    #[inline]
+    fn may_pair(&self, q: &Entry, th: &Threshold) -> bool {
         let (a, b) = (&self.bounds, &q.bounds);
-        a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+        if !(a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]) {
+            return false;
+        }
+        let kind = usize::from(!(self.exact_circle && q.exact_circle));
+        let ca = Point2::new(self.centre[0], self.centre[1]);
+        let cb = Point2::new(q.centre[0], q.centre[1]);
+        circles_may_cross(ca, self.radius, cb, q.radius, th.cos_pre[kind])
+    }
+}
+
+/// A bucket's entries, split by where each arc's box has its lower-left
+/// corner's bucket: `[left of and below this one, left of it, below it,
+/// this one]` ([`Lists::slot`]). A pair is taken in the bucket of its
+/// boxes' overlap's lower-left corner, whose column is the larger of the
+/// two corners' columns (and likewise the row), so in a bucket right of
+/// the query's corner only arcs whose corner is in this column can pair
+/// with it, and so on: a query reads only the lists whose pairs it takes
+/// there, each pair once, with no list of the arcs seen.
+#[derive(Debug, Clone, Default)]
+struct Lists([Vec<Entry>; 4]);
+
+impl Lists {
+    /// The list of an arc whose box's corner is bucket `corner`, in
+    /// bucket `at`.
+    fn slot(corner: Bucket, at: Bucket) -> usize {
+        2 * usize::from(corner.0 == at.0) + usize::from(corner.1 == at.1)
     }
 }
 
@@ -794,14 +834,13 @@ impl AtmIndex {
         for (k, p) in prepared.iter().enumerate() {
             // An arc that is not well formed is in no list.
             let Some(p) = p else { continue };
-            let range = bucket_range(&p.bounds());
-            let corner = range.map_or((0, 0), |(x0, y0, _, _)| (x0, y0));
-            let entry = Entry::new((base + k) as u32, corner, p);
-            match range {
+            let entry = Entry::new((base + k) as u32, p);
+            match bucket_range(&p.bounds()) {
                 Some((x0, y0, x1, y1)) => {
                     for y in y0..=y1 {
                         for x in x0..=x1 {
-                            self.buckets.entry((x, y)).or_default().push(entry);
+                            let slot = Lists::slot((x0, y0), (x, y));
+                            self.buckets.entry((x, y)).or_default().0[slot].push(entry);
                         }
                     }
                 }
@@ -873,14 +912,15 @@ impl AtmIndex {
     /// `out`, as `(j, t_j, t_i)`: the arcs `j < i` with at least one
     /// transversal crossing with it, at most `cap` of them, the
     /// lowest-indexed. The candidates are the arcs in the buckets its box
-    /// covers and in the oversized list whose boxes overlap its box; they
-    /// are tested in ascending index order, window by window of indices
-    /// (each list is ascending: a window takes the next stretch of each,
-    /// and its candidates are sorted and deduplicated, an arc being in
-    /// every bucket both boxes cover), and the search stops at the
-    /// `cap`-th arc that crosses. The windows double from
-    /// [`FIRST_WINDOW`] indices, so the search reads at most about twice
-    /// the list entries below that arc, not all the arcs in the buckets.
+    /// covers (each pair read once, in the bucket of its boxes' overlap's
+    /// corner: see [`Lists`]) and in the oversized list that pass
+    /// [`Entry::may_pair`]; they are tested in ascending index order,
+    /// window by window of indices (each list is ascending: a window takes
+    /// the next stretch of each, and its candidates are sorted), and the
+    /// search stops at the `cap`-th arc that crosses. The windows double
+    /// from [`FIRST_WINDOW`] indices, so the search reads at most about
+    /// twice the list entries below that arc, not all the arcs in the
+    /// buckets.
     fn crossings_found(
         &self,
         i: usize,
@@ -890,31 +930,38 @@ impl AtmIndex {
         out: &mut Vec<(u32, f64, f64)>,
     ) {
         out.clear();
-        let range = bucket_range(&b.bounds());
-        let corner = range.map_or((0, 0), |(x0, y0, _, _)| (x0, y0));
-        let query = Entry::new(i as u32, corner, b);
-        let mut lists: Vec<(&[Entry], Option<Bucket>)> = Vec::new();
+        let query = Entry::new(i as u32, b);
+        let mut lists: Vec<&[Entry]> = Vec::new();
         let all: Vec<Entry>;
         let before = |list: &[Entry]| list.partition_point(|e| (e.index as usize) < i);
-        match range {
+        match bucket_range(&b.bounds()) {
             Some((x0, y0, x1, y1)) => {
                 for y in y0..=y1 {
                     for x in x0..=x1 {
-                        if let Some(list) = self.buckets.get(&(x, y)) {
-                            lists.push((&list[..before(list)], Some((x, y))));
+                        let Some(Lists(slots)) = self.buckets.get(&(x, y)) else {
+                            continue;
+                        };
+                        // Right of the query's corner, only arcs whose
+                        // corner is in this column pair with it here; above
+                        // it, only those whose corner is in this row.
+                        for (slot, list) in slots.iter().enumerate() {
+                            if (x == x0 || slot & 2 != 0) && (y == y0 || slot & 1 != 0) {
+                                lists.push(&list[..before(list)]);
+                            }
                         }
                     }
                 }
-                lists.push((&self.oversized[..before(&self.oversized)], None));
+                lists.push(&self.oversized[..before(&self.oversized)]);
             }
             None => {
                 // Rare (an arc many metres long): every earlier arc, once.
                 all = (0..i)
-                    .filter_map(|j| Some(Entry::new(j as u32, corner, self.arcs[j].as_ref()?)))
+                    .filter_map(|j| Some(Entry::new(j as u32, self.arcs[j].as_ref()?)))
                     .collect();
-                lists.push((&all, None));
+                lists.push(&all);
             }
         }
+        let th = &self.threshold;
         let mut found = 0;
         let mut window = if self.cap == usize::MAX {
             i
@@ -925,18 +972,17 @@ impl AtmIndex {
         while low < i {
             let high = low.saturating_add(window).min(i) as u32;
             scratch.clear();
-            for (list, at) in &mut lists {
+            for list in &mut lists {
                 let take = list.partition_point(|e| e.index < high);
                 let (now, later) = list.split_at(take);
                 scratch.extend(
                     now.iter()
-                        .filter(|e| e.taken_with(&query, *at))
+                        .filter(|e| e.may_pair(&query, th))
                         .map(|e| e.index),
                 );
                 *list = later;
             }
-            // Each candidate once (in its corner's bucket): sorted, the
-            // ascending order.
+            // Each candidate is in one list: sorted, the ascending order.
             scratch.sort_unstable();
             for &j in scratch.iter() {
                 let Some(a) = &self.arcs[j as usize] else {
@@ -945,7 +991,7 @@ impl AtmIndex {
                 pairs.clear();
                 // The lower index first, as the crossings were always
                 // computed: the same bits either way.
-                transversal_crossings(a, b, &self.threshold, pairs);
+                transversal_crossings(a, b, th, pairs);
                 if pairs.is_empty() {
                     continue;
                 }
