@@ -65,8 +65,18 @@
 //!   d^2) / 2 ra rb`, the same at both crossings), which rejects
 //!   neighbouring poses' arcs (crossing at a few degrees) and circles that
 //!   do not meet; the crossings left are tested with dot and cross products
-//!   against both spans (exact for circles, with margins of 0.1 rad and
-//!   0.05 rad for ellipses) before any trigonometry.
+//!   against both spans (exact for circles, with a margin of 0.1 rad for
+//!   ellipses) before any trigonometry. Where an ellipse takes part, the
+//!   angle test admits pairs a margin below the threshold: for each arc,
+//!   bounds on how far its stand-in circle's tangent and position stray
+//!   from it (from its curvature range over its length), and from those a
+//!   bound on how far the pair's crossing angle can be from the circles',
+//!   doubled, and never more than the 0.05 rad of earlier versions. On the
+//!   crosstalk ellipses of a wall-following or office run (foci 9 cm
+//!   apart) the margin is a few milliradians, and the Newton refinements
+//!   of pairs that then cross below the threshold, three in five before,
+//!   are mostly gone; a test checks the bound on pairs down to 20 cm, where
+//!   it holds with a factor of 150 to spare.
 //! - **Bounded work per arc.** Every crossing of every pair is needed for an
 //!   exact median, and their number grows with the square of the arc
 //!   density (the same poses measured ten times give a hundred times the
@@ -74,8 +84,9 @@
 //!   its `k` *lowest-indexed* earlier partners, the arcs before it that
 //!   cross it: a property of the pair set and the input order, not of the
 //!   arrival in batches. The search tests the candidates in ascending index
-//!   order (windows of indices doubling from 1024, each window's candidates
-//!   sorted) and stops at the `k`-th that crosses. An arc can still gain
+//!   order (the bucket lists merged through a heap of their next
+//!   candidates) and stops at the `k`-th that crosses, having read the
+//!   lists no further. An arc can still gain
 //!   crossings from any number of later arcs that take it as a partner.
 //!   (Until issue 8 the cap counted candidates, the arcs whose boxes
 //!   overlap: on the floor below most of them are neighbouring poses' arcs
@@ -153,7 +164,8 @@ use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
 use std::f64::consts::TAU;
 
 /// Which ATM to run.
@@ -280,6 +292,74 @@ struct Prepared {
     /// Sine and cosine of the major axis' direction.
     axis_sin: f64,
     axis_cos: f64,
+    /// How far the stand-in circle may stray from the arc, for the
+    /// prefilter's angle margin ([`StandIn`]).
+    stand_in: StandIn,
+}
+
+/// Bounds on how far an arc's stand-in circle strays from it, rounded up
+/// to `f32` (the list entries carry the same values): `tangent`, the
+/// largest angle between the two curves' tangents, radians; `offset`, the
+/// largest distance between them, metres; and `inv_radius`, one over the
+/// circle's radius. Zero deviation for an exact circle.
+///
+/// For an ellipse of semi-axes `p >= q` the curvature lies between `q /
+/// p^2` and `p / q^2`; over an arc of length `L <= p * span` a circle
+/// through its ends and mid-point (whose curvature is one of the arc's)
+/// turns by at most `dk L` away from it (`dk` the curvature range) and
+/// drifts by at most `dk L^2 / 2`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StandIn {
+    tangent: f32,
+    offset: f32,
+    inv_radius: f32,
+}
+
+impl StandIn {
+    fn of(arc: &Arc, span: f64, exact_circle: bool, radius: f64) -> StandIn {
+        let (tangent, offset) = if exact_circle {
+            (0.0, 0.0)
+        } else {
+            let (p, q) = (arc.a.max(arc.b), arc.a.min(arc.b));
+            let dk = p / (q * q) - q / (p * p);
+            let length = p * span;
+            (dk * length, dk * length * length / 2.0)
+        };
+        StandIn {
+            tangent: f32_up(tangent),
+            offset: f32_up(offset),
+            inv_radius: f32_up(1.0 / radius),
+        }
+    }
+
+    /// A bound on how far the crossing angle of two arcs may be from their
+    /// stand-in circles' (the angle between the radii where the circles
+    /// cross), given that it is near `th.min_angle` (it is used to admit
+    /// pairs near the threshold): each curve's tangent turns by at most
+    /// its `tangent` away from its circle's, and the crossing moves along
+    /// the curves by at most `(offset_a + offset_b) / sin(angle)`, turning
+    /// each circle's tangent by that over its radius. Doubled for safety,
+    /// at least `1e-9` (rounding), and at most [`ANGLE_MARGIN`] (the
+    /// margin before these bounds, which `Threshold` keeps as its
+    /// loosest).
+    #[inline]
+    fn margin(&self, other: &StandIn, th: &Threshold) -> f64 {
+        let f = |v: f32| v as f64;
+        let turn = f(self.tangent) + f(other.tangent);
+        let drift = (f(self.offset) + f(other.offset)) * th.inv_sin_half;
+        let m = 2.0 * (turn + drift * (f(self.inv_radius) + f(other.inv_radius)));
+        m.clamp(1e-9, ANGLE_MARGIN)
+    }
+}
+
+/// `v` as the nearest `f32` at or above it.
+fn f32_up(v: f64) -> f32 {
+    let f = v as f32;
+    if (f as f64) < v {
+        f.next_up()
+    } else {
+        f
+    }
 }
 
 fn prepare(arc: &Arc) -> Option<Prepared> {
@@ -345,6 +425,7 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         cos_half_span,
         axis_sin: arc.axis.sin(),
         axis_cos: arc.axis.cos(),
+        stand_in: StandIn::of(arc, span, exact_circle, circle_radius),
     })
 }
 
@@ -460,26 +541,66 @@ fn may_cross(a: &Prepared, b: &Prepared, p: &Point2, tan_min: f64) -> bool {
 }
 
 /// The transversality threshold and the prefilter's bounds, worked out
-/// once: for two exact circles (index 0) and for pairs with an ellipse
-/// (index 1, with [`ANGLE_MARGIN`]), the tangent and the cosine of the
-/// smallest crossing angle the prefilter lets through.
+/// once. A pair passes the prefilter when its stand-in circles' crossing
+/// angle is above `min_angle - m`, `m` the pair's [`StandIn::margin`]:
+/// the cosine bound `cos(min - m) <= cos min + m sin min` and the tangent
+/// bound `tan(min - m) >= tan min - m sec^2 min` (tangent is convex) let
+/// through every pair the margin admits and need no trigonometry per
+/// pair; neither is looser than the bounds at `min_angle - ANGLE_MARGIN`
+/// (`cos_loose`, `tan_loose`).
 #[derive(Debug, Clone, Copy)]
 struct Threshold {
     min_angle: f64,
-    tan_pre: [f64; 2],
-    cos_pre: [f64; 2],
+    cos_min: f64,
+    sin_min: f64,
+    tan_min: f64,
+    sec2_min: f64,
+    /// `1 / sin(min_angle / 2)`: the stand-in margins assume a crossing at
+    /// half the threshold or more (below, the margin is at its cap).
+    inv_sin_half: f64,
+    cos_loose: f64,
+    tan_loose: f64,
 }
 
 impl Threshold {
     fn new(min_angle: f64) -> Threshold {
-        let pre = [min_angle - 1e-9, min_angle - ANGLE_MARGIN];
+        let loose = min_angle - ANGLE_MARGIN;
         Threshold {
             min_angle,
-            tan_pre: pre.map(|a| if a > 0.0 { a.tan() } else { 0.0 }),
+            cos_min: min_angle.cos(),
+            sin_min: min_angle.sin(),
+            tan_min: min_angle.tan(),
+            sec2_min: 1.0 + min_angle.tan().powi(2),
+            inv_sin_half: 1.0 / (min_angle / 2.0).sin(),
             // No bound from the angle at or below 0 (the circles' crossing
             // test is then the only one).
-            cos_pre: pre.map(|a| if a > 0.0 { a.cos() } else { f64::INFINITY }),
+            cos_loose: if loose > 0.0 {
+                loose.cos()
+            } else {
+                f64::INFINITY
+            },
+            tan_loose: if loose > 0.0 { loose.tan() } else { 0.0 },
         }
+    }
+
+    /// The largest cosine of the circles' crossing angle a pair with
+    /// margin `m` may have.
+    #[inline]
+    fn cos_limit(&self, m: f64) -> f64 {
+        if self.min_angle <= 0.0 {
+            return f64::INFINITY;
+        }
+        (self.cos_min + m * self.sin_min).min(self.cos_loose)
+    }
+
+    /// The smallest tangent of the circles' crossing angle a pair with
+    /// margin `m` may have.
+    #[inline]
+    fn tan_limit(&self, m: f64) -> f64 {
+        if self.min_angle <= 0.0 {
+            return 0.0;
+        }
+        (self.tan_min - m * self.sec2_min).max(self.tan_loose)
     }
 }
 
@@ -507,20 +628,21 @@ fn crossings_with(
     out: &mut Vec<(f64, f64)>,
 ) {
     let exact = a.exact_circle && b.exact_circle;
-    let kind = usize::from(!exact);
     let (ra, rb) = (a.circle_radius, b.circle_radius);
+    let margin = a.stand_in.margin(&b.stand_in, th);
     if prefilter {
         // The stand-in circles cross (if at all) at the same angle at both
         // points, the angle between the radii there: its cosine is
         // (ra^2 + rb^2 - d^2) / (2 ra rb). Below the prefilter's angle (or
         // with no crossing, |cos| > 1), no square root is taken.
-        if !circles_may_cross(a.circle_centre, ra, b.circle_centre, rb, th.cos_pre[kind]) {
+        let cos_limit = th.cos_limit(margin);
+        if !circles_may_cross(a.circle_centre, ra, b.circle_centre, rb, cos_limit) {
             return;
         }
     }
     let (pts, n) = crate::geometry::circle_intersections(a.circle_centre, ra, b.circle_centre, rb);
     let min_angle = th.min_angle;
-    let tan_min = th.tan_pre[kind];
+    let tan_min = th.tan_limit(margin);
     for p in &pts[..n] {
         if prefilter && !may_cross(a, b, p, tan_min) {
             continue;
@@ -563,10 +685,6 @@ pub const BUCKET_EDGE: f64 = 0.5;
 /// every query scans, and scans all earlier arcs itself: the index's memory
 /// stays linear whatever the arcs' size.
 const MAX_BUCKETS_PER_ARC: i64 = 1024;
-
-/// The first window of indices a capped partner search reads (see
-/// `AtmIndex::crossings_found`); each next one is twice as wide.
-const FIRST_WINDOW: usize = 1024;
 
 /// Arcs whose crossings are found between two distributions: bounds the
 /// crossings in flight during a large batch.
@@ -643,33 +761,23 @@ struct Entry {
     radius: f64,
     bounds: [f32; 4],
     index: u32,
-    exact_circle: bool,
+    stand_in: StandIn,
 }
 
 impl Entry {
     fn new(index: u32, p: &Prepared) -> Entry {
-        let down = |v: f64| {
-            let f = v as f32;
-            if f as f64 > v {
-                f.next_down()
-            } else {
-                f
-            }
-        };
-        let up = |v: f64| {
-            let f = v as f32;
-            if (f as f64) < v {
-                f.next_up()
-            } else {
-                f
-            }
-        };
+        let down = |v: f64| -f32_up(-v);
         Entry {
             centre: [p.circle_centre.x, p.circle_centre.y],
             radius: p.circle_radius,
-            bounds: [down(p.min.x), down(p.min.y), up(p.max.x), up(p.max.y)],
+            bounds: [
+                down(p.min.x),
+                down(p.min.y),
+                f32_up(p.max.x),
+                f32_up(p.max.y),
+            ],
             index,
-            exact_circle: p.exact_circle,
+            stand_in: p.stand_in,
         }
     }
 
@@ -683,10 +791,10 @@ impl Entry {
         if !(a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]) {
             return false;
         }
-        let kind = usize::from(!(self.exact_circle && q.exact_circle));
+        let cos_limit = th.cos_limit(self.stand_in.margin(&q.stand_in, th));
         let ca = Point2::new(self.centre[0], self.centre[1]);
         let cb = Point2::new(q.centre[0], q.centre[1]);
-        circles_may_cross(ca, self.radius, cb, q.radius, th.cos_pre[kind])
+        circles_may_cross(ca, self.radius, cb, q.radius, cos_limit)
     }
 }
 
@@ -860,11 +968,11 @@ impl AtmIndex {
             let found: Vec<Vec<(u32, f64, f64)>> = (block..(block + BLOCK).min(end))
                 .into_par_iter()
                 .map_init(
-                    || (Vec::new(), Vec::new()),
-                    |(scratch, pairs), i| {
+                    || (BinaryHeap::new(), Vec::new()),
+                    |(heads, pairs), i| {
                         let mut out = Vec::new();
                         if let Some(b) = &this.arcs[i] {
-                            this.crossings_found(i, b, scratch, pairs, &mut out);
+                            this.crossings_found(i, b, heads, pairs, &mut out);
                         }
                         out
                     },
@@ -914,18 +1022,15 @@ impl AtmIndex {
     /// lowest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
     /// corner: see [`Lists`]) and in the oversized list that pass
-    /// [`Entry::may_pair`]; they are tested in ascending index order,
-    /// window by window of indices (each list is ascending: a window takes
-    /// the next stretch of each, and its candidates are sorted), and the
-    /// search stops at the `cap`-th arc that crosses. The windows double
-    /// from [`FIRST_WINDOW`] indices, so the search reads at most about
-    /// twice the list entries below that arc, not all the arcs in the
-    /// buckets.
+    /// [`Entry::may_pair`]; they are tested in ascending index order, the
+    /// lists (each ascending) merged through a heap of their next
+    /// candidates, and the search stops at the `cap`-th arc that crosses:
+    /// it reads the lists up to that arc, not all the arcs in the buckets.
     fn crossings_found(
         &self,
         i: usize,
         b: &Prepared,
-        scratch: &mut Vec<u32>,
+        heads: &mut BinaryHeap<Reverse<(u32, u32)>>,
         pairs: &mut Vec<(f64, f64)>,
         out: &mut Vec<(u32, f64, f64)>,
     ) {
@@ -962,47 +1067,44 @@ impl AtmIndex {
             }
         }
         let th = &self.threshold;
-        let mut found = 0;
-        let mut window = if self.cap == usize::MAX {
-            i
-        } else {
-            FIRST_WINDOW
+        // Each list's next candidate, merged in ascending index order (a
+        // pair is in one list only): the search reads the lists no further
+        // than the `cap`-th partner.
+        let next = |list: &mut &[Entry]| -> Option<u32> {
+            while let Some((e, rest)) = list.split_first() {
+                *list = rest;
+                if e.may_pair(&query, th) {
+                    return Some(e.index);
+                }
+            }
+            None
         };
-        let mut low = 0;
-        while low < i {
-            let high = low.saturating_add(window).min(i) as u32;
-            scratch.clear();
-            for list in &mut lists {
-                let take = list.partition_point(|e| e.index < high);
-                let (now, later) = list.split_at(take);
-                scratch.extend(
-                    now.iter()
-                        .filter(|e| e.may_pair(&query, th))
-                        .map(|e| e.index),
-                );
-                *list = later;
+        heads.clear();
+        for (k, list) in lists.iter_mut().enumerate() {
+            if let Some(j) = next(list) {
+                heads.push(Reverse((j, k as u32)));
             }
-            // Each candidate is in one list: sorted, the ascending order.
-            scratch.sort_unstable();
-            for &j in scratch.iter() {
-                let Some(a) = &self.arcs[j as usize] else {
-                    continue;
-                };
-                pairs.clear();
-                // The lower index first, as the crossings were always
-                // computed: the same bits either way.
-                transversal_crossings(a, b, th, pairs);
-                if pairs.is_empty() {
-                    continue;
-                }
-                out.extend(pairs.iter().map(|&(tj, ti)| (j, tj, ti)));
-                found += 1;
-                if found == self.cap {
-                    return;
-                }
+        }
+        let mut found = 0;
+        while let Some(Reverse((j, k))) = heads.pop() {
+            if let Some(n) = next(&mut lists[k as usize]) {
+                heads.push(Reverse((n, k)));
             }
-            low = high as usize;
-            window = window.saturating_mul(2);
+            let Some(a) = &self.arcs[j as usize] else {
+                continue;
+            };
+            pairs.clear();
+            // The lower index first, as the crossings were always
+            // computed: the same bits either way.
+            transversal_crossings(a, b, th, pairs);
+            if pairs.is_empty() {
+                continue;
+            }
+            out.extend(pairs.iter().map(|&(tj, ti)| (j, tj, ti)));
+            found += 1;
+            if found == self.cap {
+                return;
+            }
         }
     }
 
@@ -1468,6 +1570,55 @@ mod tests {
             }
         }
         assert!(kept > 200, "{kept}");
+    }
+
+    /// The stand-in margins hold with their factor of two to spare: where
+    /// two arcs (one or both an ellipse, down to 20 cm where crosstalk
+    /// ellipses are the least round) really cross, the angle there is
+    /// within half the pair's margin of their circles' crossing angle.
+    #[test]
+    fn stand_in_margins_bound_the_crossing_angle() {
+        let arcs = scatter(1500);
+        let prepared: Vec<Prepared> = arcs.iter().filter_map(prepare).collect();
+        let th = Threshold::new(10f64.to_radians());
+        let (mut checked, mut worst) = (0, 0.0f64);
+        for i in 0..prepared.len() {
+            for j in i + 1..prepared.len() {
+                let (a, b) = (&prepared[i], &prepared[j]);
+                if a.exact_circle && b.exact_circle {
+                    continue;
+                }
+                let (pts, n) = crate::geometry::circle_intersections(
+                    a.circle_centre,
+                    a.circle_radius,
+                    b.circle_centre,
+                    b.circle_radius,
+                );
+                for p in &pts[..n] {
+                    let (u, v) = (p - a.circle_centre, p - b.circle_centre);
+                    let circles = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+                    // The margin is only used near the threshold.
+                    if circles < th.min_angle / 2.0 {
+                        continue;
+                    }
+                    let t = (parameter_of(&a.arc, p), parameter_of(&b.arc, p));
+                    let Some((t1, t2, u, v)) = refine(a, b, t.0, t.1) else {
+                        continue;
+                    };
+                    if in_span(&a.arc, t1).is_none() || in_span(&b.arc, t2).is_none() {
+                        continue;
+                    }
+                    let curves = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+                    let margin = a.stand_in.margin(&b.stand_in, &th);
+                    if margin < ANGLE_MARGIN {
+                        worst = worst.max((curves - circles).abs() / margin);
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 400, "{checked}");
+        assert!(worst <= 0.5, "{worst}");
     }
 
     #[test]
