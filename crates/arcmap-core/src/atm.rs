@@ -281,20 +281,27 @@ struct Prepared {
     arc: Arc,
     min: Point2,
     max: Point2,
-    circle_centre: Point2,
-    circle_radius: f64,
+    circle: StandCircle,
     exact_circle: bool,
-    /// Unit direction from the circle's centre to the arc's mid-point, and
-    /// the cosine of the arc's half-span about that centre (widened by a
-    /// margin for ellipses): the cheap span test of the prefilter.
-    mid_dir: Vector2,
-    cos_half_span: f64,
     /// Sine and cosine of the major axis' direction.
     axis_sin: f64,
     axis_cos: f64,
     /// How far the stand-in circle may stray from the arc, for the
     /// prefilter's angle margin ([`StandIn`]).
     stand_in: StandIn,
+}
+
+/// The circle that stands in for an arc while looking for candidates,
+/// with the arc's span about its centre: the unit direction from the
+/// centre to the arc's mid-point, and the cosine of the arc's half-span
+/// about that centre (widened by a margin for ellipses), the cheap span
+/// test of the prefilter.
+#[derive(Debug, Clone, Copy)]
+struct StandCircle {
+    centre: Point2,
+    radius: f64,
+    mid_dir: Vector2,
+    cos_half_span: f64,
 }
 
 /// Bounds on how far an arc's stand-in circle strays from it, rounded up
@@ -418,11 +425,13 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         arc: *arc,
         min,
         max,
-        circle_centre,
-        circle_radius,
+        circle: StandCircle {
+            centre: circle_centre,
+            radius: circle_radius,
+            mid_dir,
+            cos_half_span,
+        },
         exact_circle,
-        mid_dir,
-        cos_half_span,
         axis_sin: arc.axis.sin(),
         axis_cos: arc.axis.cos(),
         stand_in: StandIn::of(arc, span, exact_circle, circle_radius),
@@ -526,11 +535,11 @@ const ANGLE_MARGIN: f64 = 0.05;
 /// Cheap test on the stand-in circles' crossing `p`: could it be a
 /// transversal crossing within both spans? Exact for two circles (up to
 /// rounding; the exact tests follow), conservative with margins otherwise.
-fn may_cross(a: &Prepared, b: &Prepared, p: &Point2, tan_min: f64) -> bool {
-    let u = p - a.circle_centre;
-    let v = p - b.circle_centre;
-    if u.dot(&a.mid_dir) < a.cos_half_span * a.circle_radius
-        || v.dot(&b.mid_dir) < b.cos_half_span * b.circle_radius
+fn may_cross(a: &StandCircle, b: &StandCircle, p: &Point2, tan_min: f64) -> bool {
+    let u = p - a.centre;
+    let v = p - b.centre;
+    if u.dot(&a.mid_dir) < a.cos_half_span * a.radius
+        || v.dot(&b.mid_dir) < b.cos_half_span * b.radius
     {
         return false;
     }
@@ -615,6 +624,35 @@ fn circles_may_cross(ca: Point2, ra: f64, cb: Point2, rb: f64, cos_min: f64) -> 
     (ra * ra + rb * rb - d2).abs() <= 2.0 * ra * rb * cos_min
 }
 
+/// The stand-in circles' crossings that may be transversal crossings of
+/// the arcs within both spans, given the pair's stand-in `margin`. The
+/// circles cross (if at all) at the same angle at both points, the angle
+/// between the radii there: below the prefilter's angle (or with no
+/// crossing), no square root is taken; then each crossing is tested
+/// against both spans and the angle ([`may_cross`]).
+#[inline]
+fn prefiltered_crossings(
+    a: &StandCircle,
+    b: &StandCircle,
+    margin: f64,
+    th: &Threshold,
+) -> ([Point2; 2], usize) {
+    let mut kept = [a.centre; 2];
+    if !circles_may_cross(a.centre, a.radius, b.centre, b.radius, th.cos_limit(margin)) {
+        return (kept, 0);
+    }
+    let (pts, n) = crate::geometry::circle_intersections(a.centre, a.radius, b.centre, b.radius);
+    let tan_min = th.tan_limit(margin);
+    let mut k = 0;
+    for p in &pts[..n] {
+        if may_cross(a, b, p, tan_min) {
+            kept[k] = *p;
+            k += 1;
+        }
+    }
+    (kept, k)
+}
+
 /// The transversal intersections of two prepared arcs, as parameter pairs.
 fn transversal_crossings(a: &Prepared, b: &Prepared, th: &Threshold, out: &mut Vec<(f64, f64)>) {
     crossings_with(a, b, th, true, out)
@@ -628,28 +666,17 @@ fn crossings_with(
     out: &mut Vec<(f64, f64)>,
 ) {
     let exact = a.exact_circle && b.exact_circle;
-    let (ra, rb) = (a.circle_radius, b.circle_radius);
-    let margin = a.stand_in.margin(&b.stand_in, th);
-    if prefilter {
-        // The stand-in circles cross (if at all) at the same angle at both
-        // points, the angle between the radii there: its cosine is
-        // (ra^2 + rb^2 - d^2) / (2 ra rb). Below the prefilter's angle (or
-        // with no crossing, |cos| > 1), no square root is taken.
-        let cos_limit = th.cos_limit(margin);
-        if !circles_may_cross(a.circle_centre, ra, b.circle_centre, rb, cos_limit) {
-            return;
-        }
-    }
-    let (pts, n) = crate::geometry::circle_intersections(a.circle_centre, ra, b.circle_centre, rb);
+    let (pts, n) = if prefilter {
+        prefiltered_crossings(&a.circle, &b.circle, a.stand_in.margin(&b.stand_in, th), th)
+    } else {
+        let (ca, cb) = (&a.circle, &b.circle);
+        crate::geometry::circle_intersections(ca.centre, ca.radius, cb.centre, cb.radius)
+    };
     let min_angle = th.min_angle;
-    let tan_min = th.tan_limit(margin);
     for p in &pts[..n] {
-        if prefilter && !may_cross(a, b, p, tan_min) {
-            continue;
-        }
         let (t1, t2, angle) = if exact {
-            let u = p - a.circle_centre;
-            let v = p - b.circle_centre;
+            let u = p - a.circle.centre;
+            let v = p - b.circle.centre;
             let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
             (parameter_of(&a.arc, p), parameter_of(&b.arc, p), angle)
         } else {
@@ -757,7 +784,7 @@ type Bucket = (i32, i32);
 /// memory, are read for the few candidates left.
 #[derive(Debug, Clone, Copy)]
 struct Entry {
-    centre: [f64; 2],
+    centre: Point2,
     radius: f64,
     bounds: [f32; 4],
     index: u32,
@@ -768,8 +795,8 @@ impl Entry {
     fn new(index: u32, p: &Prepared) -> Entry {
         let down = |v: f64| -f32_up(-v);
         Entry {
-            centre: [p.circle_centre.x, p.circle_centre.y],
-            radius: p.circle_radius,
+            centre: p.circle.centre,
+            radius: p.circle.radius,
             bounds: [
                 down(p.min.x),
                 down(p.min.y),
@@ -782,9 +809,10 @@ impl Entry {
     }
 
     /// Whether this (earlier) arc and the query `q` may cross
-    /// transversally: their boxes overlap, and their stand-in circles
-    /// pass [`circles_may_cross`] (the very test, on the very values, that
-    /// [`transversal_crossings`] starts with).
+    /// transversally: their boxes overlap, and their stand-in circles pass
+    /// [`circles_may_cross`] (the first of [`prefiltered_crossings`]'
+    /// tests, on the same values). The span tests need the circles'
+    /// crossings and more bytes an entry: measured slower here.
     #[inline]
     fn may_pair(&self, q: &Entry, th: &Threshold) -> bool {
         let (a, b) = (&self.bounds, &q.bounds);
@@ -792,9 +820,7 @@ impl Entry {
             return false;
         }
         let cos_limit = th.cos_limit(self.stand_in.margin(&q.stand_in, th));
-        let ca = Point2::new(self.centre[0], self.centre[1]);
-        let cb = Point2::new(q.centre[0], q.centre[1]);
-        circles_may_cross(ca, self.radius, cb, q.radius, cos_limit)
+        circles_may_cross(self.centre, self.radius, q.centre, q.radius, cos_limit)
     }
 }
 
@@ -1589,13 +1615,13 @@ mod tests {
                     continue;
                 }
                 let (pts, n) = crate::geometry::circle_intersections(
-                    a.circle_centre,
-                    a.circle_radius,
-                    b.circle_centre,
-                    b.circle_radius,
+                    a.circle.centre,
+                    a.circle.radius,
+                    b.circle.centre,
+                    b.circle.radius,
                 );
                 for p in &pts[..n] {
-                    let (u, v) = (p - a.circle_centre, p - b.circle_centre);
+                    let (u, v) = (p - a.circle.centre, p - b.circle.centre);
                     let circles = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
                     // The margin is only used near the threshold.
                     if circles < th.min_angle / 2.0 {
