@@ -129,6 +129,18 @@ fn cpu_seconds() -> f64 {
     ticks.iter().sum::<f64>() / 100.0
 }
 
+/// This process's resident memory now, bytes, from `/proc/self/statm` (4
+/// KiB pages); 0 where there is no procfs.
+fn resident_bytes() -> u64 {
+    let statm = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
+    let pages: u64 = statm
+        .split_whitespace()
+        .nth(1)
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(0);
+    pages * 4096
+}
+
 /// Runs `f`, printing its wall and CPU time under `what`.
 fn timed<T>(what: &str, f: impl FnOnce() -> T) -> T {
     let (start, cpu) = (std::time::Instant::now(), cpu_seconds());
@@ -186,7 +198,13 @@ fn benches(c: &mut Criterion) {
             p.atm.max_partners
         );
         let mut index = AtmIndex::new(&p.atm);
+        let before = resident_bytes();
         timed(&what, || index.insert_batch(&arcs));
+        eprintln!(
+            "scale: atm: the index holds {:.0} MB on the heap ({:.0} MB more resident memory)",
+            index.heap_bytes() as f64 / 1e6,
+            resident_bytes().saturating_sub(before) as f64 / 1e6
+        );
         let map = atm::dilate_for_scoring(&index.map(&floor));
         // FNV-1a over the points' bits: the same hash before and after a
         // change to the index is the same points, bit for bit.

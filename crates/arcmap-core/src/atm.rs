@@ -702,11 +702,14 @@ fn crossings_with(
 /// the world origin, not fitted to the data (the old batch index took a
 /// third of the mean arc extent), so that the buckets, hence each arc's
 /// partners, are the same whatever arrived first. The partners found do
-/// not depend on the edge at all (it only decides how many entries a query
-/// scans): half a metre puts a wall-following arc (0.2-1.5 m away, 0.1 to
-/// 0.7 m long) in one to four buckets, and an office arc at 5 m (2 m long)
-/// in under a dozen.
-pub const BUCKET_EDGE: f64 = 0.5;
+/// not depend on the edge at all: it decides how many entries each arc
+/// adds (one per bucket its box covers) and how many a query reads (a
+/// pair is read once, in one bucket, but a bucket also holds arcs whose
+/// boxes miss the query's). On the office floor of `benches/scale.rs`
+/// (arcs up to 8 m away, 3 m long) 2 m took the same time as 1 m and
+/// 0.5 m, with 17 % and 33 % less memory for the lists (214, 257 and
+/// 297 MB for the whole index of 0.32 M arcs); 0.25 m was 10 % slower.
+pub const BUCKET_EDGE: f64 = 2.0;
 
 /// An arc whose box covers more buckets than this is listed once, in a list
 /// every query scans, and scans all earlier arcs itself: the index's memory
@@ -925,6 +928,34 @@ impl AtmIndex {
         }
     }
 
+    /// The bytes this index holds on the heap (capacities, not lengths):
+    /// the arcs' prepared forms, the bucket lists and their table, the
+    /// crossing parameters and the points. Not counted: the allocator's
+    /// own overhead per allocation.
+    pub fn heap_bytes(&self) -> u64 {
+        use std::mem::size_of;
+        let vec = |cap: usize, item: usize| (cap * item) as u64;
+        let lists: u64 = self
+            .buckets
+            .values()
+            .flat_map(|l| l.0.iter())
+            .map(|v| vec(v.capacity(), size_of::<Entry>()))
+            .sum();
+        let table = vec(self.buckets.capacity(), size_of::<(Bucket, Lists)>() + 1);
+        let crossings: u64 = self
+            .crossings
+            .iter()
+            .map(|ts| vec(ts.capacity(), size_of::<f64>()))
+            .sum();
+        vec(self.arcs.capacity(), size_of::<Option<Prepared>>())
+            + lists
+            + table
+            + vec(self.oversized.capacity(), size_of::<Entry>())
+            + vec(self.crossings.capacity(), size_of::<Vec<f64>>())
+            + crossings
+            + vec(self.points.capacity(), size_of::<Option<Point2>>())
+    }
+
     /// Number of arcs inserted.
     pub fn len(&self) -> usize {
         self.arcs.len()
@@ -1005,6 +1036,10 @@ impl AtmIndex {
                 )
                 .collect();
             for (i, list) in (block..).zip(found) {
+                // A new arc's own crossings are all here: room for them
+                // and no more (at 10^6 arcs, the doubling's slack was a
+                // fifth of the index).
+                self.crossings[i].reserve_exact(list.len());
                 for (j, tj, ti) in list {
                     let ju = j as usize;
                     if ju < base {
@@ -1022,12 +1057,26 @@ impl AtmIndex {
                 }
             }
         }
+        if !small {
+            // Lists grow by doubling: after a large batch, a third of their
+            // room was empty.
+            self.buckets
+                .par_iter_mut()
+                .flat_map(|(_, l)| l.0.par_iter_mut())
+                .filter(|v| v.capacity() > v.len() + v.len() / 4 + 4)
+                .for_each(|v| v.shrink_to_fit());
+        }
         touched.sort_unstable();
         touched.dedup();
         let isolated = self.isolated;
         let refresh = |ts: &mut Vec<f64>, point: &mut Option<Point2>, arc: &Option<Prepared>| {
             if !small {
                 ts.sort_unstable_by(f64::total_cmp);
+                // The early arcs of a place take crossings from many later
+                // ones, grown by doubling.
+                if ts.capacity() > ts.len() + ts.len() / 4 + 4 {
+                    ts.shrink_to_fit();
+                }
             }
             *point = point_of(arc, ts, isolated);
         };
