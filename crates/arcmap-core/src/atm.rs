@@ -706,9 +706,9 @@ fn crossings_with(
 /// adds (one per bucket its box covers) and how many a query reads (a
 /// pair is read once, in one bucket, but a bucket also holds arcs whose
 /// boxes miss the query's). On the office floor of `benches/scale.rs`
-/// (arcs up to 8 m away, 3 m long) 2 m took the same time as 1 m and
-/// 0.5 m, with 17 % and 33 % less memory for the lists (214, 257 and
-/// 297 MB for the whole index of 0.32 M arcs); 0.25 m was 10 % slower.
+/// (arcs up to 8 m away, 3 m long), 0.32 M arcs, the whole index took
+/// 214 MB with 2 m buckets and 257 MB with 1 m ones, in the same time;
+/// 0.5 m took more memory and no less time, 0.25 m 10 % more time.
 pub const BUCKET_EDGE: f64 = 2.0;
 
 /// An arc whose box covers more buckets than this is listed once, in a list
