@@ -83,6 +83,11 @@ pub struct ProcessArgs {
     /// ATM: smallest crossing angle of a transversal intersection, degrees.
     #[arg(long, value_name = "DEG")]
     pub min_crossing_angle: Option<f64>,
+    /// ATM: most partners per arc, the lowest-indexed earlier arcs that
+    /// cross it (default 16, which bounds the work where echoes pile up);
+    /// 0 for all of them, as the thesis and `arcmap reproduce` do.
+    #[arg(long, value_name = "N")]
+    pub atm_partners: Option<usize>,
     /// Padding of the grid around the world's bounds, metres (thesis: 2.5).
     #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_PADDING)]
     pub grid_padding: f64,
@@ -235,6 +240,9 @@ fn apply_flags(
             other => bail!("unknown --atm-variant '{other}' (known: published, thesis)"),
         };
     }
+    if let Some(k) = args.atm_partners {
+        params.atm.max_partners = (k > 0).then_some(k);
+    }
     if let Some(deg) = args.min_crossing_angle {
         if !(deg.is_finite() && (0.0..=90.0).contains(&deg)) {
             bail!("--min-crossing-angle must lie in [0, 90] degrees, got {deg:?}");
@@ -277,6 +285,8 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
                 arcmap_core::atm::IsolatedArcs::Drop => "drop",
                 arcmap_core::atm::IsolatedArcs::Midpoint => "midpoint",
             },
+            // null: every pair (the thesis's).
+            "max_partners": params.atm.max_partners,
         }),
         Method::Bu => serde_json::to_value(params.bu).unwrap_or(serde_json::Value::Null),
         // One cell per echo: nothing to set.

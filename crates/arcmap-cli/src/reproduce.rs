@@ -164,6 +164,9 @@ fn stage(
         arcmap_sim::simulate_poses(&def.world, def.planner, sensor, seed, def.poses.clone())?;
     let mut params = Params::for_scenario(&set.scenario);
     params.dm.ties = ties;
+    // The thesis's ATM intersects every pair of arcs (the rooms' most
+    // crossed arc has 105 partners, over the default cap).
+    params.atm.max_partners = None;
     // The grid of `arcmap process`: the thesis's 1 cm cells with its 2.5 m
     // of padding round the world.
     let spec = GridSpec::thesis(&def.world.bounds)?;

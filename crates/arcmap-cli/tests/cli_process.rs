@@ -1111,3 +1111,54 @@ fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
         assert!(!dir.join("bad").exists());
     }
 }
+
+#[test]
+fn atm_partners_caps_the_crossings_per_arc_and_zero_takes_every_pair() {
+    let dir = scratch().join("atm-partners");
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("room1-wf-exact.mcap");
+    ok(&arcmap(&[
+        "simulate",
+        "--world",
+        "room1",
+        "--planner",
+        "wf",
+        "--sensor",
+        "exact",
+        "-o",
+        log.to_str().unwrap(),
+    ]));
+    let atm = |extra: &[&str], name: &str| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "process",
+            "-m",
+            "atm",
+            "-i",
+            log.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        ok(&arcmap(&args));
+        let png = std::fs::read(out.join("atm.png")).unwrap();
+        (report(&out)["methods"][0].clone(), png)
+    };
+    let (default, _) = atm(&[], "default");
+    let (all, all_png) = atm(&["--atm-partners", "0"], "all");
+    let (one, one_png) = atm(&["--atm-partners", "1"], "one");
+    assert_eq!(default["params"]["variant"], "published");
+    assert_eq!(default["params"]["max_partners"], 16);
+    assert!(all["params"]["max_partners"].is_null(), "{all}");
+    assert_eq!(one["params"]["max_partners"], 1);
+    // One partner an arc leaves a median of at most two crossings from its
+    // own search: the map moves.
+    assert_ne!(one_png, all_png);
+    // Wall following measures each wall from a few nearby poses: few arcs
+    // reach 16 partners, and the capped map stays close to the full one.
+    let found = |m: &Value| m["measures"]["occupied_detection_pct"].as_f64().unwrap();
+    assert!(
+        (found(&default) - found(&all)).abs() < 5.0,
+        "{default} {all}"
+    );
+}

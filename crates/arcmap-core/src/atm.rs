@@ -206,9 +206,9 @@ pub struct AtmParams {
     /// lowest-indexed (see the module docs); the search stops at the
     /// `k`-th. `None` or `Some(0)`: all (exact, but the number of
     /// crossings, hence the cost, grows with the square of the arc
-    /// density). Default [`DEFAULT_MAX_PARTNERS`]: not reached on the
-    /// thesis's rooms (at most 105 there); bounds the crossings kept and
-    /// the search when echoes pile up.
+    /// density; the thesis's, and `arcmap reproduce`'s). Default
+    /// [`DEFAULT_MAX_PARTNERS`], which bounds the work and the crossings
+    /// kept per arc wherever echoes pile up.
     pub max_partners: Option<usize>,
 }
 
@@ -223,12 +223,13 @@ impl Default for AtmParams {
     }
 }
 
-/// The default cap on partners per arc (see [`AtmParams::max_partners`]):
-/// above the 105 crossing partners that the most crossed arc of the thesis
-/// rooms has among the arcs before it (`reproduce --seeds 2 --sensor
-/// exact`; the thesis sensor's pipeline runs the shared-cell variant), so
-/// that their maps stay exact.
-pub const DEFAULT_MAX_PARTNERS: usize = 128;
+/// The default cap on partners per arc (see [`AtmParams::max_partners`]).
+/// On the office floor of `benches/scale.rs` 16 partners find as many of
+/// the true faces as 128 (96.7 % at 1.05 M arcs, against 96.9 % with 128
+/// at 0.78 M) in a third of the time and memory; the thesis's rooms have
+/// arcs with up to 105 partners, so their exact maps need `None` (which
+/// `arcmap reproduce` sets).
+pub const DEFAULT_MAX_PARTNERS: usize = 16;
 
 /// The default transversality threshold, degrees.
 pub const DEFAULT_MIN_CROSSING_ANGLE_DEG: f64 = 10.0;
