@@ -391,6 +391,7 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
     let min = Point2::new(min.x - pad, min.y - pad);
     let max = Point2::new(max.x + pad, max.y + pad);
     let exact_circle = arc.is_circle();
+    let (axis_sin, axis_cos) = arc.axis.sin_cos();
     let (circle_centre, circle_radius) = if exact_circle {
         (arc.centre, arc.a)
     } else {
@@ -433,8 +434,8 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
             cos_half_span,
         },
         exact_circle,
-        axis_sin: arc.axis.sin(),
-        axis_cos: arc.axis.cos(),
+        axis_sin,
+        axis_cos,
         stand_in: StandIn::of(arc, span, exact_circle, circle_radius),
     })
 }
@@ -463,13 +464,15 @@ fn circumcircle(p: Point2, q: Point2, r: Point2) -> Option<(Point2, f64)> {
 }
 
 /// The parameter of (the point of the arc's full curve nearest in angle to)
-/// `p`.
-fn parameter_of(arc: &Arc, p: &Point2) -> f64 {
-    let (s, c) = arc.axis.sin_cos();
-    let d = p - arc.centre;
+/// `p`, with the axis' sine and cosine worked out once in [`prepare`] (the
+/// same values as `axis.sin_cos()`).
+fn parameter_of(arc: &Prepared, p: &Point2) -> f64 {
+    let (s, c) = (arc.axis_sin, arc.axis_cos);
+    let a = &arc.arc;
+    let d = p - a.centre;
     let x = c * d.x + s * d.y;
     let y = -s * d.x + c * d.y;
-    arc.axis + (y / arc.b).atan2(x / arc.a)
+    a.axis + (y / a.b).atan2(x / a.a)
 }
 
 /// `t` moved by whole turns into the arc's span, if it lies there (with a
@@ -679,9 +682,9 @@ fn crossings_with(
             let u = p - a.circle.centre;
             let v = p - b.circle.centre;
             let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
-            (parameter_of(&a.arc, p), parameter_of(&b.arc, p), angle)
+            (parameter_of(a, p), parameter_of(b, p), angle)
         } else {
-            match refine(a, b, parameter_of(&a.arc, p), parameter_of(&b.arc, p)) {
+            match refine(a, b, parameter_of(a, p), parameter_of(b, p)) {
                 Some((t1, t2, u, v)) => {
                     let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
                     (t1, t2, angle)
@@ -1677,7 +1680,7 @@ mod tests {
                     if circles < th.min_angle / 2.0 {
                         continue;
                     }
-                    let t = (parameter_of(&a.arc, p), parameter_of(&b.arc, p));
+                    let t = (parameter_of(a, p), parameter_of(b, p));
                     let Some((t1, t2, u, v)) = refine(a, b, t.0, t.1) else {
                         continue;
                     };
