@@ -15,12 +15,13 @@
 //!
 //! `cargo bench --bench scale -- --warm-up-time 1 --measurement-time 5`;
 //! `ARCMAP_SCALE_POSES=N` poses per room side (default 8: about 10^5 echoes;
-//! 25 gives about 10^6); `ARCMAP_SCALE_WINDOW=M` DM's window in metres;
+//! 29 gives 1,053,815); `ARCMAP_SCALE_WINDOW=M` DM's window in metres;
 //! `ARCMAP_SCALE_ATM_CAP=K` ATM's `max_partners` (0: none);
 //! `ARCMAP_SCALE_LOG=PATH` also writes the simulated floor as an echo log
 //! (for `arcmap process -i PATH`);
 //! `ARCMAP_SCALE_ONLY_ATM=1` skips the mappers: the set-up then times one
-//! ATM batch, prints how many arcs get a point and its detection on the
+//! ATM batch, prints the index's memory, how many arcs get a point (with a
+//! hash of the points' bits, to compare versions) and its detection on the
 //! fixed floor grid, and only the two ATM benchmarks run.
 
 use arcmap_core::atm::{self, AtmIndex};
