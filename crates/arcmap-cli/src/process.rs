@@ -445,7 +445,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
                 _ => grid_centre(&spec),
             };
             apply_flags(&mut params, &args, centre)?;
-            let prepared = process::prepare(&set, spec, &params)
+            let prepared = process::prepare_for(&set, spec, &params, &methods)
                 .with_context(|| format!("cannot process {name}"))?;
             (prepared, params, Some((set, name)))
         }

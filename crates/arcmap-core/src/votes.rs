@@ -29,6 +29,24 @@ pub(crate) fn check_echoes(echoes: &[Echo]) -> Result<(), ArcMapError> {
     Ok(())
 }
 
+/// One vote (saturating) in `votes` at each listed index; indices past
+/// the end are ignored.
+pub(crate) fn add_votes(votes: &mut [u16], cells: &[usize]) {
+    for &i in cells {
+        if let Some(v) = votes.get_mut(i) {
+            *v = v.saturating_add(1);
+        }
+    }
+}
+
+/// `into[i] += from[i]` for every cell, saturating at `u16::MAX`: votes
+/// counted apart and added give the saturated total, as counted together.
+pub(crate) fn add_saturating(into: &mut [u16], from: &[u16]) {
+    for (t, &f) in into.iter_mut().zip(from) {
+        *t = t.saturating_add(f);
+    }
+}
+
 /// Dense `u16` vote grid: each arc adds one vote to each cell it passes.
 ///
 /// The fields are private so that a grid always has one count per cell of
@@ -109,11 +127,7 @@ impl VoteGrid {
     /// Adds one vote to each listed cell index (saturating). Indices outside
     /// the grid are ignored.
     pub fn add_cells(&mut self, cells: &[usize]) {
-        for &i in cells {
-            if let Some(v) = self.votes.get_mut(i) {
-                *v = v.saturating_add(1);
-            }
-        }
+        add_votes(&mut self.votes, cells);
     }
 
     /// The vote grid of a whole echo set, built in parallel: arcs are
