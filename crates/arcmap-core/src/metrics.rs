@@ -527,14 +527,10 @@ fn dilate3(mask: &[bool], width: usize, height: usize) -> Vec<bool> {
 /// linear passes.
 pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
     const FAR: f64 = 1e20;
-    let grid: Vec<f64> = mask
-        .par_iter()
-        .map(|&m| if m { 0.0 } else { FAR })
-        .collect();
     // Every line is independent, so lines run in parallel (the same
-    // arithmetic per line, so the same bits): the columns as rows of the
-    // transpose, which keeps each line contiguous.
-    let lines = |grid: &mut [f64], len: usize| {
+    // arithmetic per line, so the same bits): first the columns, as rows
+    // of the transpose, which keeps each line contiguous, then the rows.
+    let lines = |grid: &mut [f64], len: usize, last: bool| {
         grid.par_chunks_mut(len.max(1)).for_each_init(
             || {
                 (
@@ -547,35 +543,48 @@ pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64
             |(f, d, v, z), line| {
                 f.copy_from_slice(line);
                 edt_1d(f, d, v, z);
-                line.copy_from_slice(d);
+                if last {
+                    for (out, &g) in line.iter_mut().zip(d.iter()) {
+                        *out = if g >= FAR / 2.0 { f64::INFINITY } else { g };
+                    }
+                } else {
+                    line.copy_from_slice(d);
+                }
             },
         )
     };
-    let mut columns = transpose(&grid, width, height);
-    lines(&mut columns, height);
-    let mut grid = transpose(&columns, height, width);
-    lines(&mut grid, width);
-    grid.par_iter_mut().for_each(|g| {
-        if *g >= FAR / 2.0 {
-            *g = f64::INFINITY;
-        }
-    });
+    // The columns, drawn straight from the mask.
+    let mut columns = transpose_with(width, height, |i| if mask[i] { 0.0 } else { FAR });
+    lines(&mut columns, height, false);
+    let mut grid = transpose_with(height, width, |i| columns[i]);
+    drop(columns);
+    lines(&mut grid, width, true);
     grid
 }
 
-/// The transpose of a row-major `width` x `height` array (`height` rows
-/// of `width` values become `width` rows of `height`).
-fn transpose(values: &[f64], width: usize, height: usize) -> Vec<f64> {
-    let mut out = vec![0.0; values.len()];
-    out.par_chunks_mut(height.max(1))
+/// The transpose of a row-major `width` x `height` array whose value at
+/// index `i` is `value(i)`: `height` rows of `width` values become `width`
+/// rows of `height`. Blocks of [`TRANSPOSE_BLOCK`] output rows are filled
+/// together, so that the input is read a run of values at a time.
+fn transpose_with(width: usize, height: usize, value: impl Fn(usize) -> f64 + Sync) -> Vec<f64> {
+    let mut out = vec![0.0; width * height];
+    let h = height.max(1);
+    out.par_chunks_mut(h * TRANSPOSE_BLOCK)
         .enumerate()
-        .for_each(|(col, line)| {
-            for (row, v) in line.iter_mut().enumerate() {
-                *v = values[row * width + col];
+        .for_each(|(block, lines)| {
+            let col0 = block * TRANSPOSE_BLOCK;
+            let cols = lines.len() / h;
+            for row in 0..height {
+                for j in 0..cols {
+                    lines[j * h + row] = value(row * width + col0 + j);
+                }
             }
         });
     out
 }
+
+/// Output rows filled together by [`transpose_with`].
+const TRANSPOSE_BLOCK: usize = 16;
 
 /// One-dimensional squared distance transform of sampled function `f`.
 fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
@@ -769,5 +778,29 @@ mod tests {
         assert!(distance_transform(&[false; 6], 3, 2)
             .iter()
             .all(|d| d.is_infinite()));
+    }
+
+    #[test]
+    fn distance_transform_matches_brute_force_across_transpose_blocks() {
+        // Sizes that are not multiples of the transpose's block, sparse and
+        // dense masks, and lines without any set cell.
+        let mut rng = crate::test_rng::Lcg(5);
+        for &(w, h, p) in &[(41, 37, 0.01), (17, 50, 0.2), (1, 33, 0.1), (35, 1, 0.1)] {
+            let mask: Vec<bool> = (0..w * h).map(|_| rng.unit() < p).collect();
+            let set: Vec<(f64, f64)> = (0..w * h)
+                .filter(|&i| mask[i])
+                .map(|i| ((i % w) as f64, (i / w) as f64))
+                .collect();
+            let dt = distance_transform(&mask, w, h);
+            for r in 0..h {
+                for c in 0..w {
+                    let best = set
+                        .iter()
+                        .map(|&(cc, rr)| (cc - c as f64).powi(2) + (rr - r as f64).powi(2))
+                        .fold(f64::INFINITY, f64::min);
+                    assert_eq!(dt[r * w + c], best, "{w} x {h}: cell ({c}, {r})");
+                }
+            }
+        }
     }
 }
