@@ -503,60 +503,64 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         .as_ref()
         .map(|(s, _)| &s.scenario.world)
         .filter(|w| has_truth(w));
-    let mut report = Report {
-        schema_version: REPORT_SCHEMA_VERSION,
-        arcmap_version: arcmap_core::VERSION,
-        input_kind,
-        input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
-            args.votes
-                .as_ref()
-                .map(|p| p.display().to_string())
-                .unwrap_or_default()
-        }),
-        scenario: set.as_ref().map(|(s, _)| summary(s)),
-        grid: prepared.spec,
-        arcs: set.as_ref().map(|_| {
-            serde_json::json!({
-                "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
-                "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
-                "count": prepared.arcs.len(),
-            })
-        }),
-        max_votes: prepared.votes.votes().iter().copied().max().unwrap_or(0),
-        methods: outcomes
-            .iter()
-            .map(|o| method_report(o, &params, world))
-            .collect(),
-        warnings,
-        files: Vec::new(),
-    };
-
-    // Everything computed: now write, as one set (see `crate::output`).
-    let mut out = OutputSet::begin(&args.out)?;
-    out.add(
-        "votes.png",
-        &picture::encode_png(&picture::votes_picture(&prepared.votes))?,
-    )?;
-    out.add(
-        "votes-view.png",
-        &picture::encode_png(&picture::votes_view(&prepared.votes))?,
-    )?;
+    // The report (its scoring) and the pictures are independent: computed
+    // side by side, the pictures on all threads, and written in order after.
     let truth = world.map(|w| w.truth_raster(&prepared.spec));
     let poses: Vec<Point2> = set
         .as_ref()
         .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
         .unwrap_or_default();
+    let mut pictures = vec![
+        ("votes.png".to_string(), Picture::Votes),
+        ("votes-view.png".to_string(), Picture::VotesView),
+    ];
     for o in &outcomes {
-        out.add(
-            &format!("{}.png", o.method),
-            &picture::encode_png(&picture::processed_picture(&o.map))?,
-        )?;
-        if let Some(t) = &truth {
-            out.add(
-                &format!("{}-overlay.png", o.method),
-                &picture::encode_png(&picture::processed_overlay(&o.map, Some(t), &poses))?,
-            )?;
+        pictures.push((format!("{}.png", o.method), Picture::Map(o)));
+        if truth.is_some() {
+            pictures.push((format!("{}-overlay.png", o.method), Picture::Overlay(o)));
         }
+    }
+    let (mut report, encoded) = rayon::join(
+        || Report {
+            schema_version: REPORT_SCHEMA_VERSION,
+            arcmap_version: arcmap_core::VERSION,
+            input_kind,
+            input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
+                args.votes
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default()
+            }),
+            scenario: set.as_ref().map(|(s, _)| summary(s)),
+            grid: prepared.spec,
+            arcs: set.as_ref().map(|_| {
+                serde_json::json!({
+                    "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
+                    "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
+                    "count": prepared.arcs.len(),
+                })
+            }),
+            max_votes: prepared.votes.votes().iter().copied().max().unwrap_or(0),
+            methods: outcomes
+                .iter()
+                .map(|o| method_report(o, &params, world))
+                .collect(),
+            warnings,
+            files: Vec::new(),
+        },
+        || {
+            use rayon::prelude::*;
+            pictures
+                .par_iter()
+                .map(|(_, p)| p.encode(&prepared.votes, truth.as_deref(), &poses))
+                .collect::<Vec<_>>()
+        },
+    );
+
+    // Everything computed: now write, as one set (see `crate::output`).
+    let mut out = OutputSet::begin(&args.out)?;
+    for ((name, _), png) in pictures.iter().zip(encoded) {
+        out.add(name, &png?)?;
     }
     report.files = out.manifest();
     let mut json = serde_json::to_vec_pretty(&report).context("cannot encode the report")?;
@@ -580,6 +584,38 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         crate::output::write_bytes_atomically(file, &bytes)?;
     }
     Ok(())
+}
+
+/// One picture of the output set.
+enum Picture<'a> {
+    /// The vote grid, 16-bit (`votes.png`).
+    Votes,
+    /// The vote grid for the eye (`votes-view.png`).
+    VotesView,
+    /// A method's map (`<method>.png`).
+    Map(&'a Outcome),
+    /// A method's map over the true walls and the poses
+    /// (`<method>-overlay.png`).
+    Overlay(&'a Outcome),
+}
+
+impl Picture<'_> {
+    /// The picture as PNG bytes.
+    fn encode(
+        &self,
+        votes: &VoteGrid,
+        truth: Option<&[bool]>,
+        poses: &[Point2],
+    ) -> anyhow::Result<Vec<u8>> {
+        match self {
+            Picture::Votes => picture::encode_png(&picture::votes_picture(votes)),
+            Picture::VotesView => picture::encode_png(&picture::votes_view(votes)),
+            Picture::Map(o) => picture::encode_png(&picture::processed_picture(&o.map)),
+            Picture::Overlay(o) => {
+                picture::encode_png(&picture::processed_overlay(&o.map, truth, poses))
+            }
+        }
+    }
 }
 
 /// The frame the maps of `--mcap` are given in for an echo log: arcmap's
