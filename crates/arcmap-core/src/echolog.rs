@@ -26,6 +26,9 @@
 //! - Numbers are written with serde_json's shortest round-trip form and read
 //!   with its `float_roundtrip` parser, so `read(write(set)) == set` exactly:
 //!   processing a log gives the same map as processing the set in memory.
+//!   A message laid out byte for byte as the writer lays it out is read
+//!   without serde, by a direct reader that gives the same bits (correctly
+//!   rounded numbers); any other message goes through serde_json as before.
 //! - Reading is streaming (a sans-io reader fed in bounded pieces), so a
 //!   corrupt length field cannot make the reader allocate more than the input
 //!   holds, and `stdin` works. CRCs of chunks, data and summary are checked.
@@ -451,16 +454,199 @@ const DECODE_BLOCK: usize = 4096;
 
 /// One echo message: decoded and checked; `index` is its place in the log.
 fn decode_echo(index: usize, data: &[u8]) -> Result<Echo, EchoLogError> {
-    let msg: EchoMessage = serde_json::from_slice(data).map_err(|e| EchoLogError::InvalidEcho {
-        index,
-        reason: format!("not a valid echo message: {e}"),
-    })?;
+    let msg = match decode_as_written(data) {
+        Some(msg) => msg,
+        None => serde_json::from_slice(data).map_err(|e| EchoLogError::InvalidEcho {
+            index,
+            reason: format!("not a valid echo message: {e}"),
+        })?,
+    };
     let echo = msg.into_echo();
     echo.validate().map_err(|err| EchoLogError::InvalidEcho {
         index,
         reason: err.to_string(),
     })?;
     Ok(echo)
+}
+
+/// An echo message laid out byte for byte as arcmap writes it (serde's
+/// field order, no spaces, every float with a fraction or an exponent),
+/// decoded without serde; `None` for anything else, which serde_json then
+/// decodes (or refuses) as before. Half of a large log's reading was
+/// serde's general JSON machinery. Numbers are checked against JSON's
+/// grammar and read exactly (Clinger's fast path, see [`POW10`], or
+/// `f64::from_str`), correctly rounded as serde_json's `float_roundtrip`
+/// parser reads them: the same bits. Integer tokens in float fields
+/// (which serde reads through its integer path) and out-of-range values
+/// are left to serde.
+fn decode_as_written(data: &[u8]) -> Option<EchoMessage> {
+    let mut at = Cursor { data, pos: 0 };
+    let time = at.value(b"{\"time\":")?.float()?;
+    let pair_id = at.value(b",\"pair_id\":")?.integer()?;
+    let firing = match at.value(b",\"firing\":\"")?.take(3)? {
+        b"aa\"" => Firing::Aa,
+        b"ab\"" => Firing::Ab,
+        b"ba\"" => Firing::Ba,
+        b"bb\"" => Firing::Bb,
+        _ => return None,
+    };
+    let transmitter = at.value(b",\"transmitter\":")?.pair()?;
+    let receiver = at.value(b",\"receiver\":")?.pair()?;
+    let pair_position = at.value(b",\"pair_position\":")?.pair()?;
+    let bearing = at.value(b",\"bearing\":")?.float()?;
+    let half_beamwidth = at.value(b",\"half_beamwidth\":")?.float()?;
+    let path_length = at.value(b",\"path_length\":")?.float()?;
+    if let Some(range) = at.value(b",\"range\":") {
+        // Informative: read by no one, but it must be a number.
+        range.float()?;
+    }
+    at.literal(b"}")?;
+    (at.pos == data.len()).then_some(EchoMessage {
+        time,
+        pair_id,
+        firing,
+        transmitter,
+        receiver,
+        pair_position,
+        bearing,
+        half_beamwidth,
+        path_length,
+        range: 0.0,
+    })
+}
+
+/// Exact powers of ten, for Clinger's fast path in [`Cursor::float`]: a
+/// decimal whose digits, read as one integer, are below 2^53 and whose
+/// fraction has at most 22 digits is that integer over a power of ten,
+/// both exact `f64`s, so their quotient, rounded once by the division, is
+/// the correctly rounded value of the decimal (the first step of every
+/// correct parser, `f64::from_str`'s included).
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// A position in a message being read by [`decode_as_written`].
+struct Cursor<'a> {
+    data: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    /// The next `n` bytes.
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let out = self.data.get(self.pos..self.pos + n)?;
+        self.pos += n;
+        Some(out)
+    }
+
+    /// Steps over `key` (what precedes a value), if it comes next (else
+    /// stays), to read the value.
+    fn value(&mut self, key: &[u8]) -> Option<&mut Self> {
+        self.literal(key)?;
+        Some(self)
+    }
+
+    /// Steps over `expected`, if it comes next (else stays).
+    fn literal(&mut self, expected: &[u8]) -> Option<()> {
+        let next = self.data.get(self.pos..self.pos + expected.len())?;
+        if next != expected {
+            return None;
+        }
+        self.pos += expected.len();
+        Some(())
+    }
+
+    /// The number of digits from the current position.
+    fn digits(&self) -> usize {
+        self.data[self.pos..]
+            .iter()
+            .take_while(|b| b.is_ascii_digit())
+            .count()
+    }
+
+    /// A JSON integer without sign or leading zeros, as a `u32`.
+    fn integer(&mut self) -> Option<u32> {
+        let n = self.digits();
+        let token = self.take(n)?;
+        if n == 0 || (n > 1 && token[0] == b'0') {
+            return None;
+        }
+        std::str::from_utf8(token).ok()?.parse().ok()
+    }
+
+    /// A JSON number with a fraction or an exponent, finite as an `f64`.
+    fn float(&mut self) -> Option<f64> {
+        let start = self.pos;
+        let negative = self.data.get(self.pos) == Some(&b'-');
+        self.pos += usize::from(negative);
+        // The digits as one integer, while it stays below 2^53 (see
+        // `POW10`), in the same pass as the grammar check.
+        let mut mantissa = 0u64;
+        let mut exact = true;
+        let mut digits = |at: &mut Self| {
+            let from = at.pos;
+            while let Some(&b) = at.data.get(at.pos).filter(|b| b.is_ascii_digit()) {
+                mantissa = mantissa * 10 + u64::from(b - b'0');
+                exact &= mantissa < 1 << 53;
+                if !exact {
+                    mantissa = 0; // no longer used; kept from overflowing
+                }
+                at.pos += 1;
+            }
+            at.pos - from
+        };
+        let int = digits(self);
+        if int == 0 || (int > 1 && self.data[start + usize::from(negative)] == b'0') {
+            return None;
+        }
+        let mut fraction = None;
+        if self.data.get(self.pos) == Some(&b'.') {
+            self.pos += 1;
+            let frac = digits(self);
+            if frac == 0 {
+                return None;
+            }
+            fraction = Some(frac);
+        }
+        let mut exponent = false;
+        if matches!(self.data.get(self.pos), Some(b'e' | b'E')) {
+            self.pos += 1;
+            if matches!(self.data.get(self.pos), Some(b'+' | b'-')) {
+                self.pos += 1;
+            }
+            let from = self.pos;
+            while self.data.get(self.pos).is_some_and(u8::is_ascii_digit) {
+                self.pos += 1;
+            }
+            if self.pos == from {
+                return None;
+            }
+            exponent = true;
+        }
+        match (fraction, exponent) {
+            (None, false) => return None,
+            (Some(frac), false) if exact && frac < POW10.len() => {
+                // Clinger's fast path: see `POW10`.
+                let value = mantissa as f64 / POW10[frac];
+                return Some(if negative { -value } else { value });
+            }
+            _ => {}
+        }
+        let token = std::str::from_utf8(&self.data[start..self.pos]).ok()?;
+        let value: f64 = token.parse().ok()?;
+        value.is_finite().then_some(value)
+    }
+
+    /// `[x,y]`, two floats.
+    fn pair(&mut self) -> Option<[f64; 2]> {
+        self.literal(b"[")?;
+        let x = self.float()?;
+        self.literal(b",")?;
+        let y = self.float()?;
+        self.literal(b"]")?;
+        Some([x, y])
+    }
 }
 
 impl ReadState {
@@ -1435,6 +1621,129 @@ mod tests {
         md.insert("echo_count".into(), "1".into());
         let e = read_echo_set(&handmade(md, &messages_of(&set))[..]).unwrap_err();
         assert!(matches!(e, EchoLogError::Corrupt(_)), "{e}");
+    }
+
+    /// The fields of a message as bits, to compare decodings exactly.
+    fn bits(m: &EchoMessage) -> Vec<u64> {
+        let mut v = vec![m.time.to_bits(), m.pair_id as u64, m.firing as u64];
+        for p in [m.transmitter, m.receiver, m.pair_position] {
+            v.extend(p.iter().map(|x| x.to_bits()));
+        }
+        v.extend([m.bearing, m.half_beamwidth, m.path_length].map(f64::to_bits));
+        v
+    }
+
+    #[test]
+    fn messages_as_written_decode_to_serde_s_bits() {
+        // Floats of every magnitude and awkward decimal forms, written as
+        // the writer writes them: the direct decoding takes them all and
+        // gives serde_json's values bit for bit.
+        let mut rng = crate::test_rng::Lcg(17);
+        let mut float = |k: usize| -> f64 {
+            let x = match k % 4 {
+                0 => f64::from_bits(rng.next_u64()),
+                1 => rng.unit() * 10.0,
+                2 => (rng.unit() - 0.5) * 1e-300,
+                _ => ((rng.unit() * 1e6).round() / 1e3) - 500.0,
+            };
+            if x.is_finite() {
+                x
+            } else {
+                0.1
+            }
+        };
+        for k in 0..4000 {
+            let e = Echo {
+                time: float(k),
+                pair_id: (k * 7919) as u32,
+                firing: Firing::ALL[k % 4],
+                transmitter: Point2::new(float(k + 1), float(k + 2)),
+                receiver: Point2::new(float(k + 3), float(k)),
+                pair_position: Point2::new(float(k + 1), -0.0),
+                bearing: float(k + 2),
+                half_beamwidth: float(k + 3),
+                path_length: float(k),
+            };
+            let data = serde_json::to_vec(&EchoMessage::from_echo(&e)).unwrap();
+            let fast = decode_as_written(&data).expect("as written");
+            let slow: EchoMessage = serde_json::from_slice(&data).unwrap();
+            assert_eq!(
+                bits(&fast),
+                bits(&slow),
+                "{}",
+                String::from_utf8_lossy(&data)
+            );
+        }
+    }
+
+    #[test]
+    fn decimals_read_directly_are_correctly_rounded() {
+        // 1 to 24 digits with the point anywhere: below and above 2^53,
+        // fractions up to 23 digits, both signs; as `f64::from_str` reads
+        // them.
+        let mut rng = crate::test_rng::Lcg(23);
+        for k in 0..20000 {
+            let digits = 2 + k % 23;
+            let text: String = (0..digits)
+                .map(|_| char::from(b'0' + (rng.next_u64() % 10) as u8))
+                .collect();
+            let point = 1 + (rng.next_u64() as usize) % (digits - 1);
+            let (int, frac) = text.split_at(point);
+            let int = int.trim_start_matches('0');
+            let int = if int.is_empty() { "0" } else { int };
+            let sign = if k % 3 == 0 { "-" } else { "" };
+            let token = format!("{sign}{int}.{frac}");
+            let want: f64 = token.parse().unwrap();
+            let got = read_float(&token).expect("a JSON number");
+            assert_eq!(got.to_bits(), want.to_bits(), "{token}");
+        }
+        for token in ["9007199254740993.0", "1.5e3", "-0.0", "2.5E-3"] {
+            let want: f64 = token.parse().unwrap();
+            assert_eq!(read_float(token).map(f64::to_bits), Some(want.to_bits()));
+        }
+        for token in ["1", "-", "1.", ".5", "01.5", "1e", "1.5e+", "1e400"] {
+            assert_eq!(read_float(token), None, "{token}");
+        }
+    }
+
+    /// A whole token read as [`Cursor::float`] reads it.
+    fn read_float(token: &str) -> Option<f64> {
+        let mut at = Cursor {
+            data: token.as_bytes(),
+            pos: 0,
+        };
+        at.float().filter(|_| at.pos == token.len())
+    }
+
+    #[test]
+    fn messages_laid_out_otherwise_are_left_to_serde() {
+        let e = sample_set().echoes[1];
+        let written =
+            String::from_utf8(serde_json::to_vec(&EchoMessage::from_echo(&e)).unwrap()).unwrap();
+        assert!(decode_as_written(written.as_bytes()).is_some());
+        let no_range = written[..written.find(",\"range\"").unwrap()].to_string() + "}";
+        assert!(decode_as_written(no_range.as_bytes()).is_some());
+        let time = written.split(',').next().unwrap().to_string();
+        let others = [
+            written.replace(":", ": "),
+            written.clone() + " ",
+            written.replacen(&time, "{\"time\":-0", 1),
+            written.replacen(&time, "{\"time\":1e400", 1),
+            written.replacen(&time, "{\"time\":01.5", 1),
+            written.replacen(&time, "{\"time\":1.", 1),
+            written.replacen(&time, "{\"time\":.5", 1),
+            written.replacen(&time, "{\"time\":+1.5", 1),
+            written.replacen("\"pair_id\":", "\"pair_id\":0", 1),
+            written.replacen("\"firing\":\"", "\"firing\":\"x", 1),
+            written.replacen("}", ",\"extra\":1}", 1),
+            written.replacen("}", ",\"range\":\"none\"}", 1),
+        ];
+        for text in &others {
+            assert!(decode_as_written(text.as_bytes()).is_none(), "{text}");
+        }
+        // Through the reader: the same echo either way.
+        assert_eq!(decode_echo(0, no_range.as_bytes()).unwrap(), e);
+        assert_eq!(decode_echo(0, others[0].as_bytes()).unwrap(), e);
     }
 
     #[test]
