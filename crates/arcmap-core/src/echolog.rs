@@ -440,9 +440,11 @@ struct ReadState {
     channels: BTreeMap<u16, String>,
     echo_channel: Option<u16>,
     echoes: Vec<Echo>,
-    /// Echo messages read but not decoded yet: decoded in parallel, a
-    /// block at a time (JSON decoding was a third of a large log's read).
+    /// Echo messages read but not handed to a decoder yet (see
+    /// [`read_echo_set`]).
     undecoded: Vec<std::borrow::Cow<'static, [u8]>>,
+    /// Echo messages handed to decoders so far.
+    handed: usize,
     /// Past the data section's end: the summary repeats schemas and
     /// channels, and holds no messages.
     in_summary: bool,
@@ -649,31 +651,44 @@ impl<'a> Cursor<'a> {
     }
 }
 
+/// Echo messages decoded, a block at a time: `(index of the block's first
+/// message, its echoes or its first invalid message's error)`.
+type DecodedBlocks = std::sync::Mutex<Vec<(usize, Result<Vec<Echo>, EchoLogError>)>>;
+
 impl ReadState {
-    /// Decodes the messages held back, in parallel; the first invalid one
-    /// in log order is the error, as when they were decoded one by one.
-    fn decode(&mut self) -> Result<(), EchoLogError> {
-        use rayon::prelude::*;
-        let base = self.echoes.len();
-        let decoded: Vec<Result<Echo, EchoLogError>> = self
-            .undecoded
-            .par_iter()
-            .enumerate()
-            .map(|(k, data)| decode_echo(base + k, data))
-            .collect();
-        self.undecoded.clear();
-        for echo in decoded {
-            self.echoes.push(echo?);
+    /// Hands the messages held back to a decoder of `scope`, which adds
+    /// them to `decoded`: the next records are read meanwhile.
+    fn hand_off<'s>(&mut self, scope: &rayon::Scope<'s>, decoded: &'s DecodedBlocks) {
+        if self.undecoded.is_empty() {
+            return;
         }
-        Ok(())
+        let block = std::mem::take(&mut self.undecoded);
+        let base = self.handed;
+        self.handed += block.len();
+        scope.spawn(move |_| {
+            let echoes = block
+                .iter()
+                .enumerate()
+                .map(|(k, data)| decode_echo(base + k, data))
+                .collect();
+            let mut blocks = decoded
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            blocks.push((base, echoes));
+        });
     }
 
-    /// The record's effect; any error comes after those of the messages
-    /// before it, as if each message had been decoded on arrival.
-    fn on_record(&mut self, record: mcap::records::Record<'static>) -> Result<(), EchoLogError> {
+    /// The record's effect; a block of messages is handed to a decoder once
+    /// it is full.
+    fn on_record<'s>(
+        &mut self,
+        record: mcap::records::Record<'static>,
+        scope: &rayon::Scope<'s>,
+        decoded: &'s DecodedBlocks,
+    ) -> Result<(), EchoLogError> {
         let result = self.on_structure(record);
-        if result.is_err() || self.undecoded.len() >= DECODE_BLOCK {
-            self.decode()?;
+        if self.undecoded.len() >= DECODE_BLOCK {
+            self.hand_off(scope, decoded);
         }
         result
     }
@@ -745,8 +760,7 @@ impl ReadState {
         Ok(())
     }
 
-    fn finish(mut self) -> Result<EchoSet, EchoLogError> {
-        self.decode()?;
+    fn finish(self) -> Result<EchoSet, EchoLogError> {
         let Some(echo_channel) = self.echo_channel else {
             return Err(EchoLogError::NotAnEchoLog(format!(
                 "no {ECHO_TOPIC} channel"
@@ -867,27 +881,44 @@ fn mcap_read_error(e: mcap::McapError, head: &[u8], total: u64) -> EchoLogError 
 /// corrupt file (failed CRC, missing end), an MCAP without the echo channel
 /// or the scenario metadata, an unsupported format version, and any echo
 /// that fails [`Echo::validate`] (naming its index).
+///
+/// The echo messages are decoded by blocks of 4,096 on the
+/// other threads of the pool while the reading goes on (on one thread, at
+/// the end). Errors are those of a reader that decodes each message on
+/// arrival: the first invalid message in log order, else the first damage
+/// of the file.
 pub fn read_echo_set<R: Read>(r: R) -> Result<EchoSet, EchoLogError> {
     let mut state = ReadState::default();
-    let read = read_mcap_records(
-        r,
-        true,
-        None,
-        |record| state.on_record(record),
-        |e, seen| match e {
-            // arcmap writes no compressed chunks: such an MCAP is another
-            // kind (a ROS 2 bag, say), not a damaged log.
-            mcap::McapError::UnsupportedCompression(c) => EchoLogError::NotAnEchoLog(format!(
-                "its chunks are {c}-compressed, and echo logs are not"
-            )),
-            e => mcap_read_error(e, &seen.head, seen.total),
-        },
-    );
-    if let Err(e) = read {
+    let decoded = DecodedBlocks::default();
+    // In place: the reading stays on this thread (`r` need not be `Send`).
+    let read = rayon::in_place_scope(|scope| {
+        let read = read_mcap_records(
+            r,
+            true,
+            None,
+            |record| state.on_record(record, scope, &decoded),
+            |e, seen| match e {
+                // arcmap writes no compressed chunks: such an MCAP is another
+                // kind (a ROS 2 bag, say), not a damaged log.
+                mcap::McapError::UnsupportedCompression(c) => EchoLogError::NotAnEchoLog(format!(
+                    "its chunks are {c}-compressed, and echo logs are not"
+                )),
+                e => mcap_read_error(e, &seen.head, seen.total),
+            },
+        );
+        state.hand_off(scope, &decoded);
+        read
+    });
+    let mut blocks = decoded
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    blocks.sort_unstable_by_key(|&(base, _)| base);
+    state.echoes.reserve_exact(state.handed);
+    for (_, block) in blocks {
         // An invalid echo before the damage is what a reader met first.
-        state.decode()?;
-        return Err(e);
+        state.echoes.extend(block?);
     }
+    read?;
     state.finish()
 }
 
@@ -1515,6 +1546,49 @@ mod tests {
             matches!(e, EchoLogError::InvalidEcho { index: 5, .. }),
             "{e}"
         );
+    }
+
+    /// Several blocks of messages, decoded while the reading goes on: the
+    /// first invalid message in log order is the error, whichever block a
+    /// decoder finished first, and it wins over damage further on.
+    #[test]
+    fn the_first_invalid_echo_in_log_order_wins_across_blocks() {
+        let set = sample_set();
+        let one = messages_of(&set);
+        let n = 3 * DECODE_BLOCK + 100;
+        let many: Vec<Vec<u8>> = one.iter().cycle().take(n).cloned().collect();
+        let spoil = |msgs: &mut Vec<Vec<u8>>, k: usize| {
+            let mut v: serde_json::Value = serde_json::from_slice(&msgs[k]).unwrap();
+            v["path_length"] = serde_json::json!(-0.5);
+            msgs[k] = serde_json::to_vec(&v).unwrap();
+        };
+        let log = |msgs: &[Vec<u8>]| {
+            handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
+        };
+        let bad_at = |r: Result<EchoSet, EchoLogError>| match r {
+            Err(EchoLogError::InvalidEcho { index, .. }) => Some(index),
+            _ => None,
+        };
+        assert_eq!(read_echo_set(&log(&many)[..]).unwrap().echoes.len(), n);
+        let mut msgs = many.clone();
+        spoil(&mut msgs, 2 * DECODE_BLOCK + 7);
+        spoil(&mut msgs, DECODE_BLOCK + 3);
+        let bytes = log(&msgs);
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let read = |b: &[u8]| pool.install(|| read_echo_set(b));
+            assert_eq!(bad_at(read(&bytes)), Some(DECODE_BLOCK + 3), "{threads}");
+            // Cut at two thirds: damage after the invalid message.
+            let cut = &bytes[..bytes.len() * 2 / 3];
+            assert_eq!(bad_at(read(cut)), Some(DECODE_BLOCK + 3), "{threads}");
+            // Without the invalid messages, the damage is the error.
+            let clean = log(&many);
+            let e = read(&clean[..clean.len() * 2 / 3]).unwrap_err();
+            assert!(!matches!(e, EchoLogError::InvalidEcho { .. }), "{e}");
+        }
     }
 
     #[test]

@@ -35,9 +35,14 @@
 //!
 //! A mapper made with [`Mapper::with_grid`] stores one dense array per map
 //! on the given grid, as the thesis's fixed arrays did (`zeros(Y+500,
-//! X+500)`); arcs leaving the grid are clipped, as before. `process::prepare`
-//! uses it, so the thesis's maps and tables are the same as when the arc
-//! maps were drawn directly.
+//! X+500)`); arcs leaving the grid are clipped, as before.
+//! `process::prepare` draws the same cells of the same arcs on such a grid
+//! without a mapper (each thread adds whole arcs into arrays of its own,
+//! with none of the per-echo records and cell lists `add_batch` keeps for
+//! online use, which were most of its time and memory at 10^6 echoes); in
+//! debug builds, and so in the tests, every set of up to 20 k echoes it
+//! prepares is drawn again by [`Mapper::with_grid`]'s kind of mapper and
+//! compared.
 //!
 //! # Incremental state, per method
 //! - VT and MP: the vote grid, one vote per cell an arc crosses, updated per
@@ -94,7 +99,7 @@
 //! ATM's index and BU's queued cones sit behind [`Mutex`]es, so a mapper
 //! can be shared by reference (`Sync`), concurrent refreshes take turns,
 //! and a clone copies them. A fixed-grid mapper
-//! ([`Mapper::with_grid`], used once by `process::prepare`) keeps no views:
+//! ([`Mapper::with_grid`]) keeps no views:
 //! each map reads its whole arrays.
 //!
 //! Online equals batch: [`Mapper::add_batch`] gives the same state as
@@ -877,8 +882,9 @@ impl Mapper {
         Mapper::on(spec, false, params, true)
     }
 
-    /// A fixed-grid mapper without BU's arrays, for `process::prepare`,
-    /// whose BU runs from the echoes inside the thesis's timing.
+    /// A fixed-grid mapper without BU's arrays, as `process::prepare`
+    /// draws (its BU runs from the echoes inside the thesis's timing): the
+    /// debug builds' check of what `prepare` draws.
     pub(crate) fn for_prepare(spec: GridSpec, params: Params) -> Result<Mapper, MapperError> {
         Mapper::on(spec, false, params, false)
     }
