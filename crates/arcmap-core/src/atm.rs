@@ -93,51 +93,50 @@
 //!   that do not cross transversally, so with a cap of 50 only 444 k of the
 //!   0.78 M arcs got a point.) On the thesis rooms the most partners an arc
 //!   has before it is 105 (`reproduce --seeds 2 --sensor exact`, all 48 ATM
-//!   runs; the thesis sensor's pipeline runs the shared-cell variant), under
-//!   the default 128, so the rooms' maps are exact and unchanged (the
-//!   reproduction's report is the same as before, both sensors).
-//! - **Memory** is linear: per arc its prepared form, a 28-byte entry per
-//!   bucket its box covers, and its crossing parameters (at most `2 k` from
-//!   its own partners, plus those of the later arcs that chose it, which
-//!   dominate at large `k`); no per-thread array over all arcs. An arc
-//!   whose box covers more than 1024 buckets goes to one list that every
-//!   query scans, and itself scans all earlier arcs.
+//!   runs; the thesis sensor's pipeline runs the shared-cell variant), so
+//!   `arcmap reproduce` asks for every pair (`None`), as the thesis does,
+//!   and the default [`DEFAULT_MAX_PARTNERS`] is 16, which finds as many
+//!   of the floor's faces as 128 in a third of the time and memory.
+//! - **Memory** is linear: per arc its prepared form (168 bytes), a 56-byte
+//!   entry per bucket its box covers, and its crossing parameters (at most
+//!   `2 k` from its own partners, plus those of the later arcs that chose
+//!   it, which dominate at large `k`); no per-thread array over all arcs.
+//!   [`AtmIndex::heap_bytes`] counts it. An arc whose box covers more than
+//!   1024 buckets goes to one list that every query scans, and itself
+//!   scans all earlier arcs.
 //! - **Cost, measured** on the office floor of `benches/scale.rs` (exact
 //!   geometry; `ARCMAP_SCALE_ONLY_ATM=1 ARCMAP_SCALE_POSES=N
 //!   ARCMAP_SCALE_ATM_CAP=k` with `--bench none` runs its set-up alone: one
-//!   timed batch, the arcs with a point, and the detection on the floor
-//!   grid; peak RSS by `/usr/bin/time -v`, the whole process with the
-//!   simulator and the scoring). The machine's 2 cores were shared with
-//!   other work, so wall time was between about half the CPU time and all
-//!   of it:
+//!   timed batch, the index's heap bytes, the arcs with a point and a hash
+//!   of their bits, and the detection on the floor grid):
 //!
-//!   | arcs | cap | batch CPU | peak RSS | arcs with a point | detected |
+//!   | arcs | cap | batch wall / CPU | the index | arcs with a point | detected |
 //!   |---|---|---|---|---|---|
-//!   | 80 k | none | 1.89 s | 283 MB | 79 392 of 79 527 | 81.4 % |
-//!   | 80 k | 16 | 1.14 s | 235 MB | 79 261 | 82.6 % |
-//!   | 80 k | 32 | 1.48 s | 255 MB | 79 361 | 83.3 % |
-//!   | 80 k | 64 | 1.82 s | 273 MB | 79 389 | 82.6 % |
-//!   | 80 k | 128 | 1.97 s | 282 MB | 79 391 | 81.6 % |
-//!   | 0.78 M | 16 | 39.6 s | 0.96 GB | 775 158 of 777 924 | 96.5 % |
-//!   | 0.78 M | 32 | 47.7 s | 1.30 GB | 777 225 | 96.5 % |
-//!   | 0.78 M | 64 | 60.8 s | 1.88 GB | 777 614 | 96.4 % |
-//!   | 0.78 M | 128 | 79.7 s | 2.88 GB | 777 679 | 96.9 % |
+//!   | 80 k | 16 (default) | 0.50 s / 0.85 s | 50 MB | 79 261 of 79 527 | 82.6 % |
+//!   | 80 k | 128 | 0.96 s / 1.72 s | 83 MB | 79 391 | 81.6 % |
+//!   | 80 k | none | 0.98 s / 1.74 s | 84 MB | 79 392 | 81.4 % |
+//!   | 1.05 M | 16 (default) | 13.4 s / 24.7 s | 719 MB | 1 047 986 of 1 052 815 | 96.7 % |
+//!   | 1.05 M | 128 | 48.5 s / 89.4 s | 2.65 GB | 1 052 502 | 97.2 % |
 //!
-//!   The mapper's own view of the 80 k floor gives the same 81.6 % at 128.
-//!   At 0.78 M arcs (ten times the density of the 80 k floor, not constant
-//!   density) nearly every arc gets a point at any of these caps, but the
-//!   crossings kept grow with `k` (the default 128 peaks at 2.9 GB, over
-//!   the issue's 1 GB; 16 stays under it), and the batch is far from the
-//!   issue's 2 s even at `k = 16`: a query reads over 4 000 list entries
-//!   and tests about 280 candidates to find its 15 partners (19 in 20 candidates cross at under 10
-//!   degrees or not at all); the profile is about 40 % the list scan,
-//!   25 % trigonometry (the Newton refinement of ellipse pairs and the
-//!   crossing parameters) and 20 % sorting (the windows' candidates and
-//!   the crossing lists). The bucket edge changes no result; 0.5 m was the
-//!   fastest of 0.25, 0.5, 1 and 2 m at 0.78 M arcs (before issue 8's
-//!   change of the cap); listing arcs only in the buckets their curves
-//!   pass, not their boxes cover, was slower (a query meets the arcs along
-//!   the same wall in every bucket it shares with them).
+//!   (A quiet machine, 2 cores, December 2026; "the index" is
+//!   [`AtmIndex::heap_bytes`]; the whole process peaked at 1.19 GB and
+//!   3.87 GB at 1.05 M with the simulator and the scoring. Before this
+//!   round's search, 1.05 M arcs at cap 16 took 72.4 s of CPU.)
+//!
+//!   The points are bit for bit those of the index before this round's
+//!   changes (the same hashes, every row). Where a query's time goes at
+//!   1.05 M arcs and `k = 16`: it reads about 740 list entries, 68 of
+//!   which pass the box and circle tests, and tests 63 of those (one in
+//!   four crosses) to find its 15 partners; 40 crossings are refined by
+//!   Newton's method and 19 kept. About two fifths of the time is
+//!   trigonometry (the refinements and the crossing parameters) and an
+//!   eighth the list scans. Linear at constant density: on the built-in
+//!   floors with Voronoi tracing (`arcmap process -m atm --resolution
+//!   0.05`), the method's CPU time per echo is 4.8, 3.0 and 3.3 µs on the
+//!   50, 100 and 200 m floors (13.5 k, 41.7 k and 93 k echoes). Listing
+//!   arcs only in the buckets their curves pass, not their boxes cover,
+//!   was slower (a query meets the arcs along the same wall in every
+//!   bucket it shares with them).
 //!
 //! # The thesis's variant ([`AtmVariant::ThesisSharedCells`])
 //! As `wall_foll_map` computes it: an arc's "intersections" are the cells of
