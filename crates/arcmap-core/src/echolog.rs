@@ -665,7 +665,7 @@ impl ReadState {
         let block = std::mem::take(&mut self.undecoded);
         let base = self.handed;
         self.handed += block.len();
-        scope.spawn(move |_| {
+        let decode = move || {
             let echoes = block
                 .iter()
                 .enumerate()
@@ -675,7 +675,13 @@ impl ReadState {
                 .lock()
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             blocks.push((base, echoes));
-        });
+        };
+        if rayon::current_num_threads() > 1 {
+            scope.spawn(move |_| decode());
+        } else {
+            // A pool of one thread: no decoding beside the reading.
+            decode();
+        }
     }
 
     /// The record's effect; a block of messages is handed to a decoder once
@@ -883,8 +889,8 @@ fn mcap_read_error(e: mcap::McapError, head: &[u8], total: u64) -> EchoLogError 
 /// that fails [`Echo::validate`] (naming its index).
 ///
 /// The echo messages are decoded by blocks of 4,096 on the
-/// other threads of the pool while the reading goes on (on one thread, at
-/// the end). Errors are those of a reader that decodes each message on
+/// pool's threads while the reading goes on (with a pool of one thread, by
+/// the reading thread, a block at a time). Errors are those of a reader that decodes each message on
 /// arrival: the first invalid message in log order, else the first damage
 /// of the file.
 pub fn read_echo_set<R: Read>(r: R) -> Result<EchoSet, EchoLogError> {
