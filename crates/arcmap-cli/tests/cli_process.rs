@@ -1053,36 +1053,44 @@ fn unknown_flag_values_are_refused() {
     );
 }
 
+/// `arcmap simulate SIM_ARGS -o DIR/NAME`; returns the log's path.
+fn simulated_log(dir: &Path, name: &str, sim_args: &[&str]) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let log = dir.join(name);
+    let mut args = vec!["simulate"];
+    args.extend_from_slice(sim_args);
+    args.extend_from_slice(&["-o", log.to_str().unwrap()]);
+    ok(&arcmap(&args));
+    log
+}
+
+/// `arcmap process -i LOG --out OUT ARGS`; returns the report of its
+/// (first) method.
+fn process_log(log: &Path, out: &Path, args: &[&str]) -> Value {
+    let mut all = vec![
+        "process",
+        "-i",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    ok(&arcmap(&all));
+    report(out)["methods"][0].clone()
+}
+
 #[test]
 fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
     let dir = scratch().join("dm-window");
-    std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("office1x1-wf.mcap");
-    ok(&arcmap(&[
-        "simulate",
-        "--world",
-        "office1x1",
-        "--planner",
-        "wf",
-        "-o",
-        log.to_str().unwrap(),
-    ]));
+    let log = simulated_log(
+        &dir,
+        "office1x1-wf.mcap",
+        &["--world", "office1x1", "--planner", "wf"],
+    );
     let dm = |extra: &[&str], name: &str| {
-        let out = dir.join(name);
-        let mut args = vec![
-            "process",
-            "-m",
-            "dm",
-            "--resolution",
-            "0.05",
-            "-i",
-            log.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["-m", "dm", "--resolution", "0.05"];
         args.extend_from_slice(extra);
-        ok(&arcmap(&args));
-        report(&out)["methods"][0].clone()
+        process_log(&log, &dir.join(name), &args)
     };
     let whole = dm(&[], "whole");
     let windowed = dm(&["--dm-window", "5"], "windowed");
@@ -1115,34 +1123,17 @@ fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
 #[test]
 fn atm_partners_caps_the_crossings_per_arc_and_zero_takes_every_pair() {
     let dir = scratch().join("atm-partners");
-    std::fs::create_dir_all(&dir).unwrap();
-    let log = dir.join("room1-wf-exact.mcap");
-    ok(&arcmap(&[
-        "simulate",
-        "--world",
-        "room1",
-        "--planner",
-        "wf",
-        "--sensor",
-        "exact",
-        "-o",
-        log.to_str().unwrap(),
-    ]));
+    let log = simulated_log(
+        &dir,
+        "room1-wf-exact.mcap",
+        &["--world", "room1", "--planner", "wf", "--sensor", "exact"],
+    );
     let atm = |extra: &[&str], name: &str| {
         let out = dir.join(name);
-        let mut args = vec![
-            "process",
-            "-m",
-            "atm",
-            "-i",
-            log.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["-m", "atm"];
         args.extend_from_slice(extra);
-        ok(&arcmap(&args));
-        let png = std::fs::read(out.join("atm.png")).unwrap();
-        (report(&out)["methods"][0].clone(), png)
+        let report = process_log(&log, &out, &args);
+        (report, std::fs::read(out.join("atm.png")).unwrap())
     };
     let (default, _) = atm(&[], "default");
     let (all, all_png) = atm(&["--atm-partners", "0"], "all");
