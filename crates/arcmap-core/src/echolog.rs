@@ -617,13 +617,11 @@ impl<'a> Cursor<'a> {
             if matches!(self.data.get(self.pos), Some(b'+' | b'-')) {
                 self.pos += 1;
             }
-            let from = self.pos;
-            while self.data.get(self.pos).is_some_and(u8::is_ascii_digit) {
-                self.pos += 1;
-            }
-            if self.pos == from {
+            let n = self.digits();
+            if n == 0 {
                 return None;
             }
+            self.pos += n;
             exponent = true;
         }
         match (fraction, exponent) {
