@@ -53,18 +53,24 @@
 //!   arcs, as a cell kept by VT's indoor threshold of four votes.
 //!
 //! # Cost
-//! Readings are indexed in a uniform bucket grid of their arcs' bounding
-//! boxes (padded by the range tolerance; bucket edge half the mean box
-//! extent, at most 16 buckets a reading, as ATM's index); partners are
-//! looked up among the readings listed in the buckets a reading's box
-//! covers, confirmations among those of the bucket of the hypothesis, and
-//! counting stops at the threshold. The work is linear in the readings for
-//! a bounded density of readings per area; where the same places are
-//! measured again and again, [`TbfParams::max_partners`] caps the partners
-//! of each reading (an even subsample, as ATM's cap was before its index), so that the pairs
-//! stay linear in the readings. Pairs are formed in parallel
-//! over the first reading and collected in reading order, so the points do
-//! not depend on the thread count.
+//! Two uniform bucket grids. Partners are looked up by sensor position
+//! (buckets of half [`TbfParams::max_baseline`]; the query reads the
+//! buckets within the baseline of its sensor, from the reading after it on,
+//! each list being in input order), then kept when their arcs' bounding
+//! boxes overlap (padded by the range tolerance) and the baseline passes.
+//! Confirmations are looked up among the readings whose boxes meet the
+//! bucket of the hypothesis (buckets of half the mean box extent), and
+//! counting stops at the threshold. Both grids have at most 16 buckets a
+//! reading. Where the same places are measured again and again, most of
+//! the readings whose boxes overlap come from sensors too far apart to
+//! pair (on a 50 m floor at 1 M echoes, 4 % of them passed), so the sensor
+//! grid reads a third as many candidates as a grid of boxes would. The
+//! work is linear in the readings for a bounded density of readings per
+//! area; beyond that, [`TbfParams::max_partners`] caps the partners of
+//! each reading (an even subsample in input order), so that the pairs stay
+//! linear in the readings. Pairs are formed in parallel over the first reading and
+//! collected in reading order, so the points do not depend on the thread
+//! count.
 //!
 //! ```
 //! use arcmap_core::tbf::{self, Reading, TbfParams};
@@ -169,7 +175,8 @@ pub struct TbfParams {
     pub min_confirmations: usize,
     /// Most partners triangulated with each reading (over the readings
     /// after it in input order that pass the baseline test); beyond that,
-    /// an evenly strided deterministic subsample. `None`: all (the pairs,
+    /// an evenly strided deterministic subsample of them in input order.
+    /// `None`: all (the pairs,
     /// hence the cost, grow with the square of the reading density).
     /// Default [`DEFAULT_MAX_PARTNERS`].
     pub max_partners: Option<usize>,
@@ -239,7 +246,8 @@ fn index_reading(r: &Reading, tolerance: f64) -> Option<Indexed> {
     })
 }
 
-/// Uniform bucket grid over the readings' boxes (compressed rows).
+/// Uniform bucket grid over rectangles (compressed rows): each bucket
+/// lists, in ascending order, the indices of the rectangles that meet it.
 struct Buckets {
     origin: Point2,
     size: f64,
@@ -250,19 +258,22 @@ struct Buckets {
 }
 
 impl Buckets {
-    fn build(readings: &[Option<Indexed>]) -> Option<Buckets> {
-        let boxes: Vec<&Indexed> = readings.iter().flatten().collect();
-        let first = boxes.first()?;
-        let (mut min, mut max, mut extent) = (first.min, first.max, 0.0);
-        for b in &boxes {
-            min = Point2::new(min.x.min(b.min.x), min.y.min(b.min.y));
-            max = Point2::new(max.x.max(b.max.x), max.y.max(b.max.y));
-            extent += (b.max.x - b.min.x).max(b.max.y - b.min.y);
+    /// The grid of `rects` (`None`s are left out) with buckets of edge
+    /// `size`, or coarser where that would make more than 16 buckets a
+    /// rectangle (memory and set-up stay linear); `None` when there are no
+    /// rectangles.
+    fn build(rects: &[Option<(Point2, Point2)>], size: f64) -> Option<Buckets> {
+        let mut some = rects.iter().flatten();
+        let &(mut min, mut max) = some.next()?;
+        let mut count = 1usize;
+        for (lo, hi) in some {
+            min = Point2::new(min.x.min(lo.x), min.y.min(lo.y));
+            max = Point2::new(max.x.max(hi.x), max.y.max(hi.y));
+            count += 1;
         }
         let (w, h) = ((max.x - min.x).max(1e-9), (max.y - min.y).max(1e-9));
-        let mut size = (extent / boxes.len() as f64 / 2.0).max(1e-6);
-        // At most 16 buckets a reading: memory and set-up stay linear.
-        let cap = (16 * boxes.len()).max(16) as f64;
+        let mut size = size.min(w.max(h)).max(1e-6);
+        let cap = (16 * count).max(16) as f64;
         while (w / size).ceil() * (h / size).ceil() > cap {
             size *= 1.25;
         }
@@ -276,8 +287,8 @@ impl Buckets {
             start: vec![0; nx * ny + 1],
             items: Vec::new(),
         };
-        for r in readings.iter().flatten() {
-            let (x0, x1, y0, y1) = b.range(&r.min, &r.max);
+        for (lo, hi) in rects.iter().flatten() {
+            let (x0, x1, y0, y1) = b.range(lo, hi);
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     b.start[y * nx + x + 1] += 1;
@@ -289,9 +300,9 @@ impl Buckets {
         }
         b.items = vec![0; b.start[nx * ny] as usize];
         let mut fill = b.start.clone();
-        for (i, r) in readings.iter().enumerate() {
-            let Some(r) = r else { continue };
-            let (x0, x1, y0, y1) = b.range(&r.min, &r.max);
+        for (i, r) in rects.iter().enumerate() {
+            let Some((lo, hi)) = r else { continue };
+            let (x0, x1, y0, y1) = b.range(lo, hi);
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     let k = y * nx + x;
@@ -324,7 +335,7 @@ impl Buckets {
 }
 
 /// The kept TBF points, in reading order (pairs `(i, j)`, `i < j`, by `i`
-/// then by the order the index lists `j`): every hypothesis of two nearby
+/// then in the order the sensor grid lists `j`): every hypothesis of two nearby
 /// readings inside both beams, crossing at the threshold angle or more and
 /// confirmed by enough other readings (see the module docs). Readings that
 /// are not well formed take no part.
@@ -332,7 +343,30 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     let tol = params.range_tolerance.abs();
     let indexed: Vec<Option<Indexed>> =
         readings.par_iter().map(|r| index_reading(r, tol)).collect();
-    let Some(buckets) = Buckets::build(&indexed) else {
+    let boxes: Vec<_> = indexed.iter().map(|r| r.map(|r| (r.min, r.max))).collect();
+    let extent = boxes
+        .iter()
+        .flatten()
+        .map(|(lo, hi)| (hi.x - lo.x).max(hi.y - lo.y))
+        .sum::<f64>();
+    // Confirmations look up the readings whose boxes hold a hypothesis:
+    // buckets of half the mean box.
+    let Some(buckets) = Buckets::build(&boxes, extent / boxes.len() as f64 / 2.0) else {
+        return Vec::new();
+    };
+    // Partners are looked up by sensor position: all of them are within
+    // `max_baseline`, and where the same places are measured again and
+    // again most readings whose boxes overlap are from sensors farther
+    // than that (a 29-pose-a-side floor: 4 % of the box candidates passed).
+    let max_baseline = params.max_baseline;
+    if max_baseline.is_nan() || max_baseline <= 0.0 {
+        return Vec::new();
+    }
+    let sensors: Vec<_> = indexed
+        .iter()
+        .map(|r| r.map(|r| (r.reading.sensor, r.reading.sensor)))
+        .collect();
+    let Some(near) = Buckets::build(&sensors, max_baseline / 2.0) else {
         return Vec::new();
     };
     let n = indexed.len();
@@ -367,70 +401,70 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     };
     let found: Vec<Vec<Point2>> = (0..n)
         .into_par_iter()
-        .map_init(
-            // A per-thread stamp per reading (the last i that listed it),
-            // to look at each partner once.
-            || (vec![u32::MAX; n], Vec::<u32>::new()),
-            |(stamp, partners), i| {
-                let mut out = Vec::new();
-                let Some(a) = &indexed[i] else { return out };
-                partners.clear();
-                let (x0, x1, y0, y1) = buckets.range(&a.min, &a.max);
-                for y in y0..=y1 {
-                    for x in x0..=x1 {
-                        for &j in buckets.at(x, y) {
-                            let ju = j as usize;
-                            if ju <= i || stamp[ju] == i as u32 {
-                                continue;
-                            }
-                            stamp[ju] = i as u32;
-                            let Some(b) = &indexed[ju] else { continue };
-                            if a.min.x > b.max.x
-                                || b.min.x > a.max.x
-                                || a.min.y > b.max.y
-                                || b.min.y > a.max.y
-                            {
-                                continue;
-                            }
-                            let baseline2 = (b.reading.sensor - a.reading.sensor).norm_squared();
-                            if baseline2 > 0.0 && baseline2 <= max_baseline2 {
-                                partners.push(j);
-                            }
-                        }
-                    }
-                }
-                // Bounded work per reading: an even, deterministic
-                // subsample of the partners when there are too many.
-                let stride = match params.max_partners {
-                    Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
-                    _ => 1,
-                };
-                for &j in partners.iter().step_by(stride) {
-                    let ju = j as usize;
-                    let Some(b) = &indexed[ju] else { continue };
-                    let (ra, rb) = (&a.reading, &b.reading);
-                    let (pts, m) = crate::geometry::circle_intersections(
-                        ra.sensor, ra.range, rb.sensor, rb.range,
-                    );
-                    for p in &pts[..m] {
-                        let (u, v) = (p - ra.sensor, p - rb.sensor);
-                        let cross = (u.x * v.y - u.y * v.x).abs();
-                        // The angle between the radii, folded into [0, 90]
-                        // degrees like ATM's.
-                        if cross < tan_min * u.dot(&v).abs() {
+        .map_init(Vec::<u32>::new, |partners, i| {
+            let mut out = Vec::new();
+            let Some(a) = &indexed[i] else { return out };
+            partners.clear();
+            let reach = Vector2::new(max_baseline, max_baseline);
+            let s = a.reading.sensor;
+            let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    // Each reading is listed once, and the pairs are
+                    // taken from their first reading: those after `i`.
+                    let list = near.at(x, y);
+                    let after = list.partition_point(|&j| j as usize <= i);
+                    for &j in &list[after..] {
+                        let ju = j as usize;
+                        let Some(b) = &indexed[ju] else { continue };
+                        if a.min.x > b.max.x
+                            || b.min.x > a.max.x
+                            || a.min.y > b.max.y
+                            || b.min.y > a.max.y
+                        {
                             continue;
                         }
-                        if ra.sees(&a.dir, a.cos_half, p)
-                            && rb.sees(&b.dir, b.cos_half, p)
-                            && confirmed(p, i, ju)
-                        {
-                            out.push(*p);
+                        let baseline2 = (b.reading.sensor - a.reading.sensor).norm_squared();
+                        if baseline2 > 0.0 && baseline2 <= max_baseline2 {
+                            partners.push(j);
                         }
                     }
                 }
-                out
-            },
-        )
+            }
+            // Bounded work per reading: an even, deterministic
+            // subsample of the partners, in input order, when there
+            // are too many.
+            let stride = match params.max_partners {
+                Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
+                _ => 1,
+            };
+            if stride > 1 {
+                partners.sort_unstable();
+            }
+            for &j in partners.iter().step_by(stride) {
+                let ju = j as usize;
+                let Some(b) = &indexed[ju] else { continue };
+                let (ra, rb) = (&a.reading, &b.reading);
+                let (pts, m) =
+                    crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
+                for p in &pts[..m] {
+                    let (u, v) = (p - ra.sensor, p - rb.sensor);
+                    let cross = (u.x * v.y - u.y * v.x).abs();
+                    // The angle between the radii, folded into [0, 90]
+                    // degrees like ATM's.
+                    if cross < tan_min * u.dot(&v).abs() {
+                        continue;
+                    }
+                    if ra.sees(&a.dir, a.cos_half, p)
+                        && rb.sees(&b.dir, b.cos_half, p)
+                        && confirmed(p, i, ju)
+                    {
+                        out.push(*p);
+                    }
+                }
+            }
+            out
+        })
         .collect();
     found.into_iter().flatten().collect()
 }
@@ -472,6 +506,114 @@ mod tests {
         TbfParams {
             min_confirmations,
             ..TbfParams::default()
+        }
+    }
+
+    /// The rules of the module docs, pair by pair and reading by reading,
+    /// without an index: what [`points`] must find, in some order.
+    fn brute_force(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
+        let tol = params.range_tolerance.abs();
+        let ix: Vec<Option<Indexed>> = readings.iter().map(|r| index_reading(r, tol)).collect();
+        let tan_min = params.min_crossing_angle.tan();
+        let mut out = Vec::new();
+        for (i, a) in ix.iter().enumerate() {
+            let Some(a) = a else { continue };
+            for (j, b) in ix.iter().enumerate().skip(i + 1) {
+                let Some(b) = b else { continue };
+                let (ra, rb) = (&a.reading, &b.reading);
+                let baseline2 = (rb.sensor - ra.sensor).norm_squared();
+                if !(baseline2 > 0.0 && baseline2 <= params.max_baseline.powi(2)) {
+                    continue;
+                }
+                let (pts, m) =
+                    crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
+                for p in &pts[..m] {
+                    let (u, v) = (p - ra.sensor, p - rb.sensor);
+                    if (u.x * v.y - u.y * v.x).abs() < tan_min * u.dot(&v).abs()
+                        || !ra.sees(&a.dir, a.cos_half, p)
+                        || !rb.sees(&b.dir, b.cos_half, p)
+                    {
+                        continue;
+                    }
+                    let confirming = ix
+                        .iter()
+                        .enumerate()
+                        .filter(|&(k, c)| {
+                            k != i
+                                && k != j
+                                && c.as_ref().is_some_and(|c| {
+                                    ((p - c.reading.sensor).norm() - c.reading.range).abs() <= tol
+                                        && c.reading.sees(&c.dir, c.cos_half, p)
+                                })
+                        })
+                        .count();
+                    if confirming >= params.min_confirmations {
+                        out.push(*p);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn sorted_bits(points: &[Point2]) -> Vec<(u64, u64)> {
+        let mut bits: Vec<_> = points
+            .iter()
+            .map(|p| (p.x.to_bits(), p.y.to_bits()))
+            .collect();
+        bits.sort_unstable();
+        bits
+    }
+
+    #[test]
+    fn the_indexed_search_finds_exactly_the_points_of_the_rules_pair_by_pair() {
+        // Sensors scattered over 3 m x 3 m, a quarter of them aimed at one
+        // of four posts (so there are points to confirm), the rest at
+        // random; ranges noisy by up to 1 cm. Several baselines, so the
+        // sensor grid's buckets are both smaller and larger than the boxes.
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let posts = [
+            Point2::new(0.5, 0.5),
+            Point2::new(2.5, 0.7),
+            Point2::new(1.5, 2.5),
+            Point2::new(1.4, 1.6),
+        ];
+        let readings: Vec<Reading> = (0..600)
+            .map(|k| {
+                let at = Point2::new(3.0 * next(), 3.0 * next());
+                if k % 4 == 0 {
+                    let post = posts[k / 4 % posts.len()];
+                    reading_of(at, post, (next() - 0.5) * 0.3, (next() - 0.5) * 0.02)
+                } else {
+                    Reading {
+                        sensor: at,
+                        bearing: std::f64::consts::TAU * next(),
+                        half_beamwidth: BEAM,
+                        range: 0.1 + 1.5 * next(),
+                    }
+                }
+            })
+            .collect();
+        for (max_baseline, min_confirmations) in [(0.5, 2), (0.25, 1), (2.0, 2), (5.0, 0)] {
+            let params = TbfParams {
+                max_baseline,
+                min_confirmations,
+                max_partners: None,
+                ..TbfParams::default()
+            };
+            let want = brute_force(&readings, &params);
+            assert!(!want.is_empty(), "no points at all for {params:?}");
+            assert_eq!(
+                sorted_bits(&points(&readings, &params)),
+                sorted_bits(&want),
+                "{params:?}"
+            );
         }
     }
 
