@@ -52,13 +52,21 @@
 //! echoes are applied in input order, so the result is bit-identical with
 //! any thread count.
 //!
-//! Per cell: the radial factor first (one `sqrt`), then the angle, by an
-//! inlined Cephes `atan` within two units in the last place of the C
-//! library's `atan2` (tested), and products with reciprocals taken once
-//! per row. Against the library `atan2` and per-cell divisions this is
-//! 1.6 times fewer instructions for the same cells (callgrind, the
-//! 20 k-echo floor) and leaves the `f32` maps unchanged: the same bits on
-//! the 80 k-echo office floor for both arrays, and `reproduce` the same.
+//! Per cell: the radial factor, then the angle, by an inlined Cephes `atan`
+//! within two units in the last place of the C library's `atan2` (tested),
+//! and products with reciprocals taken once per beam. Against the library
+//! `atan2` and per-cell divisions this was 1.6 times fewer instructions for
+//! the same cells (callgrind, the 20 k-echo floor) and left the `f32` maps
+//! unchanged: the same bits on the 80 k-echo office floor for both arrays,
+//! and `reproduce` the same. For half-beamwidths under 0.5 rad (the
+//! thesis's 12.5 degrees and any practical sonar) the factors of a run of a row's cells are worked out
+//! without branches, the cells outside the cone given a factor of 0 (which
+//! leaves a cell's value as it was, bit for bit): the same operations, so
+//! the same bits (tested against the cell-by-cell path), and the compiler
+//! works two cells at a time. On the 50 m floor at 1.05 M echoes this took
+//! p_O from 5.05 s to 3.8 s of CPU and p_E (a twentieth of the echoes)
+//! from 2.76 s to 1.18 s of wall time. The beams are worked out and
+//! applied 65,536 echoes at a time, so they stay in cache.
 //! p_O visits the thin band around the arc (about 110 cells an echo on the
 //! floor); p_E the whole cone (about 4,600), which is why a growing
 //! mapper defers p_E to [`Mapper::occupancy_grid`](crate::mapper::Mapper::occupancy_grid),
@@ -137,10 +145,16 @@ pub(crate) struct Beam {
     /// Rows of the grid it covers (inclusive).
     row0: usize,
     row1: usize,
-    /// Inward normals `(nx, ny)` of the cone's two edges: a cell centre at
-    /// offset `d` from the apex is inside the cone only if `n . d >= 0` for
-    /// both (the cone is convex: theta_0 < pi/2).
+    /// The cone's two edges, as `(nx, ny / nx)` of their inward normals
+    /// `(nx, ny)`: a cell centre at offset `d` from the apex is inside the
+    /// cone only if `n . d >= 0` for both (the cone is convex: theta_0 <
+    /// pi/2). The ratio is 0 where `|nx|` is too small to bound a row.
     edges: [(f64, f64); 2],
+    /// `1 / theta_0`, `1 / r_eps`, and for p_E `1 / (r - r_eps - r_min)`:
+    /// taken once a beam, not once a row.
+    per_theta0: f64,
+    per_eps: f64,
+    per_empty: f64,
 }
 
 /// The occupancy probabilities p_O after all `echoes`, in `[0, 1]`.
@@ -250,8 +264,12 @@ pub(crate) fn beam_of(
     let (sin_b, cos_b) = echo.bearing.sin_cos();
     let (sr, cr) = (echo.bearing - theta0).sin_cos();
     let (sl, cl) = (echo.bearing + theta0).sin_cos();
+    let edge = |nx: f64, ny: f64| (nx, if nx.abs() > EDGE_MIN { ny / nx } else { 0.0 });
     Some(Beam {
-        edges: [(-sr, cr), (sl, -cl)],
+        edges: [edge(-sr, cr), edge(sl, -cl)],
+        per_theta0: 1.0 / theta0,
+        per_eps: 1.0 / eps,
+        per_empty: 1.0 / (range - eps - params.r_min),
         apex,
         cos_b,
         sin_b,
@@ -268,19 +286,31 @@ pub(crate) fn beam_of(
 }
 
 /// Rows per parallel block: large enough to amortise the per-block scan of
-/// the beams, small enough to balance two to many threads.
-const ROW_BLOCK: usize = 8;
+/// the beams, small enough to balance two to many threads (16 and 8 were
+/// within noise of each other at 1 M echoes).
+const ROW_BLOCK: usize = 16;
+
+/// Echoes whose beams are worked out and applied at a time: the beams of
+/// a million echoes (some 190 MB) were a tenth of p_O's time in page
+/// faults alone; a batch's stay in cache. Batches are applied in input
+/// order, so every cell sees the same sequence of updates.
+const BEAM_BATCH: usize = 1 << 16;
 
 fn update(echoes: &[Echo], spec: &GridSpec, params: &BuParams, which: Which) -> Map<f32> {
-    let beams: Vec<Beam> = echoes
-        .iter()
-        .filter_map(|e| beam_of(e, spec, params, which))
-        .collect();
     let mut values = vec![0.0f64; spec.len()];
-    apply_beams(&mut values, &beams, spec, params, which);
+    let mut beams: Vec<Beam> = Vec::with_capacity(BEAM_BATCH.min(echoes.len()));
+    for batch in echoes.chunks(BEAM_BATCH) {
+        beams.clear();
+        beams.par_extend(
+            batch
+                .par_iter()
+                .filter_map(|e| beam_of(e, spec, params, which)),
+        );
+        apply_beams(&mut values, &beams, spec, params, which);
+    }
     Map {
         spec: *spec,
-        values: values.into_iter().map(|v| v as f32).collect(),
+        values: values.par_iter().map(|&v| v as f32).collect(),
     }
 }
 
@@ -318,8 +348,8 @@ pub(crate) fn apply_beams(
                 let r1 = beam.row1.min(last_row);
                 for row in r0..=r1 {
                     let line = &mut chunk[(row - first_row) * width..(row - first_row + 1) * width];
-                    row_factors(row, beam, spec, params, which, all_cols, |col, q| {
-                        combine(&mut line[col], q)
+                    row_factors(row, beam, spec, params, which, all_cols, |col, qs| {
+                        combine_run(&mut line[col..col + qs.len()], qs)
                     });
                 }
             }
@@ -330,6 +360,15 @@ pub(crate) fn apply_beams(
 #[inline]
 pub(crate) fn combine(p: &mut f64, q: f64) {
     *p = *p + q - *p * q;
+}
+
+/// [`combine`] cell by cell; a factor of `0.0` leaves `p` (in `[0, 1]`)
+/// as it was, bit for bit.
+#[inline]
+fn combine_run(ps: &mut [f64], qs: &[f64]) {
+    for (p, &q) in ps.iter_mut().zip(qs) {
+        combine(p, q);
+    }
 }
 
 impl Beam {
@@ -353,8 +392,12 @@ pub(crate) fn beam_factors(
 ) {
     let all_cols = (0, spec.width - 1);
     for row in beam.row0..=beam.row1 {
-        row_factors(row, beam, spec, params, which, all_cols, |col, q| {
-            apply(col, row, q)
+        row_factors(row, beam, spec, params, which, all_cols, |col, qs| {
+            for (k, &q) in qs.iter().enumerate() {
+                if q > 0.0 {
+                    apply(col + k, row, q)
+                }
+            }
         });
     }
 }
@@ -378,8 +421,12 @@ pub(crate) fn window_factors(
     let cols = (first.0, first.0 + size - 1);
     for row in r0..=r1 {
         let at = (row - first.1) * size;
-        row_factors(row, beam, spec, params, which, cols, |col, q| {
-            apply(at + col - first.0, q)
+        row_factors(row, beam, spec, params, which, cols, |col, qs| {
+            for (k, &q) in qs.iter().enumerate() {
+                if q > 0.0 {
+                    apply(at + col + k - first.0, q)
+                }
+            }
         });
     }
 }
@@ -388,9 +435,11 @@ pub(crate) fn window_factors(
 /// row's columns too loosely to be worth using (the exact test remains).
 const EDGE_MIN: f64 = 0.05;
 
-/// Calls `apply(col, q)` for each cell of one grid row, within the columns
-/// `cols` (inclusive), that the beam changes, with its factor `q > 0`, in
-/// column order.
+/// Calls `apply(col, factors)` for runs of cells of one grid row, within
+/// the columns `cols` (inclusive), that the beam may change: `factors[k]`
+/// is the factor of cell `col + k`, `0.0` where the cell is outside the
+/// cone (the update rule leaves a cell unchanged by a factor of 0, bit for
+/// bit), in column order, each cell at most once.
 ///
 /// The columns tried are those in the annulus of radii that can give a
 /// non-zero factor, in the cone's bounding box, and within two cells of
@@ -406,7 +455,7 @@ fn row_factors(
     params: &BuParams,
     which: Which,
     cols: (usize, usize),
-    mut apply: impl FnMut(usize, f64),
+    mut apply: impl FnMut(usize, &[f64]),
 ) {
     let res = spec.resolution;
     let y = spec.origin.y + (row as f64 + 0.5) * res;
@@ -421,11 +470,13 @@ fn row_factors(
     // The cone's edges bound dx on this row: n . (dx, dy) >= 0.
     let margin = 2.0 * res;
     let (mut x_lo, mut x_hi) = (beam.x_min, beam.x_max);
-    for &(nx, ny) in &beam.edges {
+    // (A product with the ratio rounds differently from `ny * dy / nx`, by
+    // far less than the margin.)
+    for &(nx, ratio) in &beam.edges {
         if nx > EDGE_MIN {
-            x_lo = x_lo.max(beam.apex.x - ny * dy / nx - margin);
+            x_lo = x_lo.max(beam.apex.x - ratio * dy - margin);
         } else if nx < -EDGE_MIN {
-            x_hi = x_hi.min(beam.apex.x - ny * dy / nx + margin);
+            x_hi = x_hi.min(beam.apex.x - ratio * dy + margin);
         }
     }
     if x_hi < x_lo {
@@ -444,14 +495,8 @@ fn row_factors(
         spans[1] = (beam.apex.x + inner, beam.apex.x + outer);
         2
     };
-    // Reciprocals once per row: a division per cell each was a third of
-    // the cell's time.
-    let theta0 = beam.half_beamwidth;
-    let per_theta0 = 1.0 / theta0;
-    let eps = params.range_error;
-    let per_eps = 1.0 / eps;
-    let top = beam.range - eps;
-    let per_empty = 1.0 / (top - params.r_min);
+    let row = RowFactors::new(beam, spec, params, which, dy);
+    let mut factors = [0.0f64; SPAN];
     for &(x0, x1) in &spans[..n] {
         // raster's `floor` without a libm call (4 % of BU's time); it
         // saturates far beyond the grid, which the clamps absorb.
@@ -461,53 +506,199 @@ fn row_factors(
             continue;
         }
         let (c0, c1) = (c0 as usize, c1 as usize);
-        for col in c0..=c1 {
-            let x = spec.origin.x + (col as f64 + 0.5) * res;
-            let dx = x - beam.apex.x;
-            let along = dx * beam.cos_b + dy * beam.sin_b;
-            if along <= 0.0 {
-                continue;
-            }
-            // The radial factor first: a square root is cheaper than the
-            // angle, and the annulus's rounding lets a few cells through.
-            let sigma = match beam.foci {
-                None => (dx * dx + dy * dy).sqrt(),
-                Some((t, r)) => {
-                    let p = Point2::new(x, y);
-                    ((p - t).norm() + (p - r).norm()) / 2.0
-                }
-            };
-            let radial = match which {
-                Which::Occupied => {
-                    let u = (sigma - beam.range) * per_eps;
-                    if u.abs() >= 1.0 {
-                        continue;
-                    }
-                    1.0 - u * u
-                }
-                Which::Empty => {
-                    if sigma < params.r_min || sigma > top {
-                        continue;
-                    }
-                    let u = (sigma - params.r_min) * per_empty;
-                    1.0 - u * u
-                }
-            };
-            let across = beam.cos_b * dy - beam.sin_b * dx;
-            // Wrapped angle from the line of sight, without a bearing
-            // subtraction (the thesis code's unwrapped difference is a bug).
-            let theta = sight_angle(across, along);
-            if theta.abs() >= theta0 {
-                continue;
-            }
-            let t = theta * per_theta0;
-            let q = radial * (1.0 - t * t);
-            if q > 0.0 {
-                apply(col, q);
-            }
+        let mut col = c0;
+        while col <= c1 {
+            let out = &mut factors[..(c1 + 1 - col).min(SPAN)];
+            row.fill(col, out);
+            apply(col, out);
+            col += out.len();
         }
     }
 }
+
+/// Cells whose factors are worked out at a time: a run of one row.
+const SPAN: usize = 32;
+
+/// The column numbers `0.0, 1.0, ...` of a run, as `f64`: `col0 as f64 +
+/// OFFSETS[k]` is `(col0 + k) as f64` exactly, and a load the compiler can
+/// vectorise, unlike an integer conversion of each column.
+const OFFSETS: [f64; SPAN] = {
+    let mut k = [0.0; SPAN];
+    let mut i = 0;
+    while i < SPAN {
+        k[i] = i as f64;
+        i += 1;
+    }
+    k
+};
+
+/// Below this half-beamwidth (radians), every cell of the cone has
+/// `|across| / along <= tan(theta_0) < 0.66`: the sight angle then only
+/// takes the first branch of [`sight_angle`], and a cell past 0.66 is
+/// outside the cone whatever its angle, so [`RowFactors::fill`] works
+/// without branches (which lets the compiler work two or more cells at
+/// once). Wider beams, and the exact ellipse, take the cell-by-cell path.
+const BRANCH_FREE_MAX_HALF_BEAM: f64 = 0.5;
+
+/// What the factors of one row's cells share: the beam's constants and the
+/// row's offset from the apex. Reciprocals are taken once a beam: a
+/// division per cell each was a third of the cell's time.
+struct RowFactors<'a> {
+    beam: &'a Beam,
+    which: Which,
+    origin_x: f64,
+    res: f64,
+    y: f64,
+    dy: f64,
+    per_theta0: f64,
+    per_eps: f64,
+    r_min: f64,
+    top: f64,
+    per_empty: f64,
+}
+
+impl<'a> RowFactors<'a> {
+    fn new(beam: &'a Beam, spec: &GridSpec, params: &BuParams, which: Which, dy: f64) -> Self {
+        let eps = params.range_error;
+        let top = beam.range - eps;
+        RowFactors {
+            beam,
+            which,
+            origin_x: spec.origin.x,
+            res: spec.resolution,
+            y: beam.apex.y + dy,
+            dy,
+            per_theta0: beam.per_theta0,
+            per_eps: beam.per_eps,
+            r_min: params.r_min,
+            top,
+            per_empty: beam.per_empty,
+        }
+    }
+
+    /// The factors of the cells `col0..col0 + out.len()` of the row, `0.0`
+    /// outside the cone.
+    #[inline]
+    fn fill(&self, col0: usize, out: &mut [f64]) {
+        let beam = self.beam;
+        let wide = beam.half_beamwidth.is_nan() || beam.half_beamwidth >= BRANCH_FREE_MAX_HALF_BEAM;
+        if beam.foci.is_some() || wide {
+            for (k, q) in out.iter_mut().enumerate() {
+                *q = self.cell(col0 + k);
+            }
+            return;
+        }
+        let c0 = col0 as f64;
+        // Locals, so the loops need not reload them after each store.
+        let (dy, cos_b, sin_b) = (self.dy, beam.cos_b, beam.sin_b);
+        let (origin_x, res, apex_x) = (self.origin_x, self.res, beam.apex.x);
+        let (theta0, per_theta0) = (beam.half_beamwidth, self.per_theta0);
+        let (centre, scale, lo, hi) = match self.which {
+            // |sigma - r| < r_eps, as |u| < 1
+            Which::Occupied => (beam.range, self.per_eps, f64::NEG_INFINITY, f64::INFINITY),
+            Which::Empty => (self.r_min, self.per_empty, self.r_min, self.top),
+        };
+        let occupied = self.which == Which::Occupied;
+        for (q, off) in out.iter_mut().zip(&OFFSETS) {
+            let dx = origin_x + (c0 + off + 0.5) * res - apex_x;
+            let along = dx * cos_b + dy * sin_b;
+            let sigma = (dx * dx + dy * dy).sqrt();
+            let u = (sigma - centre) * scale;
+            let radial = 1.0 - u * u;
+            let (inside, theta) = small_sight_angle(cos_b * dy - sin_b * dx, along);
+            let t = theta * per_theta0;
+            let v = radial * (1.0 - t * t);
+            let in_band = if occupied {
+                u.abs() < 1.0
+            } else {
+                sigma >= lo && sigma <= hi
+            };
+            let keep = along > 0.0 && in_band && inside && theta < theta0 && v > 0.0;
+            *q = if keep { v } else { 0.0 };
+        }
+    }
+
+    /// The factor of one cell, `0.0` outside the cone: the rules of the
+    /// module docs, cell by cell.
+    fn cell(&self, col: usize) -> f64 {
+        let beam = self.beam;
+        let x = self.origin_x + (col as f64 + 0.5) * self.res;
+        let dx = x - beam.apex.x;
+        let dy = self.dy;
+        let along = dx * beam.cos_b + dy * beam.sin_b;
+        if along <= 0.0 {
+            return 0.0;
+        }
+        // The radial factor first: a square root is cheaper than the
+        // angle, and the annulus's rounding lets a few cells through.
+        let sigma = match beam.foci {
+            None => (dx * dx + dy * dy).sqrt(),
+            Some((t, r)) => {
+                let p = Point2::new(x, self.y);
+                ((p - t).norm() + (p - r).norm()) / 2.0
+            }
+        };
+        let radial = match self.which {
+            Which::Occupied => {
+                let u = (sigma - beam.range) * self.per_eps;
+                if u.abs() >= 1.0 {
+                    return 0.0;
+                }
+                1.0 - u * u
+            }
+            Which::Empty => {
+                if sigma < self.r_min || sigma > self.top {
+                    return 0.0;
+                }
+                let u = (sigma - self.r_min) * self.per_empty;
+                1.0 - u * u
+            }
+        };
+        let across = beam.cos_b * dy - beam.sin_b * dx;
+        // Wrapped angle from the line of sight, without a bearing
+        // subtraction (the thesis code's unwrapped difference is a bug).
+        let theta = sight_angle(across, along);
+        if theta.abs() >= beam.half_beamwidth {
+            return 0.0;
+        }
+        let t = theta * self.per_theta0;
+        let q = radial * (1.0 - t * t);
+        if q > 0.0 {
+            q
+        } else {
+            0.0
+        }
+    }
+}
+
+/// [`sight_angle`]'s magnitude where `|across| / along <= 0.66` (its first
+/// branch, the same operations, so the same bits), and whether that holds.
+#[inline(always)]
+fn small_sight_angle(across: f64, along: f64) -> (bool, f64) {
+    let x = across.abs() / along;
+    let z = x * x;
+    let p = (((ATAN_P[0] * z + ATAN_P[1]) * z + ATAN_P[2]) * z + ATAN_P[3]) * z + ATAN_P[4];
+    let q = ((((z + ATAN_Q[0]) * z + ATAN_Q[1]) * z + ATAN_Q[2]) * z + ATAN_Q[3]) * z + ATAN_Q[4];
+    (x <= ATAN_SMALL, x * (z * p / q) + x)
+}
+
+/// Cephes' `atan` coefficients (see [`sight_angle`]).
+const ATAN_P: [f64; 5] = [
+    -8.750_608_600_031_904e-1,
+    -1.615_753_718_733_365e1,
+    -7.500_855_792_314_705e1,
+    -1.228_866_684_490_136_2e2,
+    -6.485_021_904_942_025e1,
+];
+const ATAN_Q: [f64; 5] = [
+    2.485_846_490_142_306_3e1,
+    1.650_270_098_316_988_6e2,
+    4.328_810_604_912_903e2,
+    4.853_903_996_359_137e2,
+    1.945_506_571_482_614e2,
+];
+/// The end of Cephes' first range, `|x| <= 0.66`.
+const ATAN_SMALL: f64 = 0.66;
 
 /// `atan2(across, along)` for `along > 0`: the angle of a cell from the
 /// line of sight. Cephes' `atan` (S. L. Moshier; its rational
@@ -516,26 +707,14 @@ fn row_factors(
 /// without the call and its error handling (see the module docs, "Speed").
 #[inline]
 fn sight_angle(across: f64, along: f64) -> f64 {
-    const P: [f64; 5] = [
-        -8.750_608_600_031_904e-1,
-        -1.615_753_718_733_365e1,
-        -7.500_855_792_314_705e1,
-        -1.228_866_684_490_136_2e2,
-        -6.485_021_904_942_025e1,
-    ];
-    const Q: [f64; 5] = [
-        2.485_846_490_142_306_3e1,
-        1.650_270_098_316_988_6e2,
-        4.328_810_604_912_903e2,
-        4.853_903_996_359_137e2,
-        1.945_506_571_482_614e2,
-    ];
+    const P: [f64; 5] = ATAN_P;
+    const Q: [f64; 5] = ATAN_Q;
     const MOREBITS: f64 = 6.123_233_995_736_766e-17;
     const T3P8: f64 = 2.414_213_562_373_095;
     let x = across.abs() / along;
     let (base, x, extra) = if x > T3P8 {
         (std::f64::consts::FRAC_PI_2, -1.0 / x, MOREBITS)
-    } else if x > 0.66 {
+    } else if x > ATAN_SMALL {
         (
             std::f64::consts::FRAC_PI_4,
             (x - 1.0) / (x + 1.0),
@@ -726,6 +905,48 @@ mod tests {
         let slow: Vec<f32> = slow.into_iter().map(|v| v as f32).collect();
         assert!(fast.count_occupied() > 1000);
         assert_eq!(fast.values, slow);
+    }
+
+    #[test]
+    fn the_branch_free_factors_are_the_cell_by_cell_ones_bit_for_bit() {
+        // Whole rows of a grid around random narrow cones (cells behind the
+        // apex, beside the cone, on and off the band), both arrays, against
+        // the per-cell rules; the cell-by-cell path is the one wide beams
+        // and the exact ellipse take.
+        let sp = GridSpec::new(Point2::new(-1.5, -1.5), 0.01, 300, 300).unwrap();
+        let mut rng = crate::test_rng::Lcg(23);
+        let mut next = || rng.unit();
+        let mut kept = 0;
+        for k in 0..200 {
+            let at = Point2::new(next() - 0.5, next() - 0.5);
+            let mut e = mono((at.x, at.y), next() * 360.0, 0.07 + 1.2 * next());
+            e.half_beamwidth = if k % 4 == 0 {
+                BRANCH_FREE_MAX_HALF_BEAM * (1.0 - 1e-9)
+            } else {
+                (2.0 + 20.0 * next()).to_radians()
+            };
+            let params = BuParams::default();
+            for which in [Which::Occupied, Which::Empty] {
+                let Some(beam) = beam_of(&e, &sp, &params, which) else {
+                    continue;
+                };
+                for row in (0..sp.height).step_by(7) {
+                    let dy = sp.origin.y + (row as f64 + 0.5) * sp.resolution - beam.apex.y;
+                    let factors = RowFactors::new(&beam, &sp, &params, which, dy);
+                    for col0 in (0..sp.width).step_by(SPAN) {
+                        let mut fast = [0.0; SPAN];
+                        let out = &mut fast[..SPAN.min(sp.width - col0)];
+                        factors.fill(col0, out);
+                        for (j, q) in out.iter().enumerate() {
+                            let slow = factors.cell(col0 + j);
+                            assert_eq!(q.to_bits(), slow.to_bits(), "echo {k} {which:?} row {row}");
+                            kept += usize::from(slow > 0.0);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(kept > 10_000, "{kept}");
     }
 
     #[test]
