@@ -36,13 +36,10 @@
 //! A mapper made with [`Mapper::with_grid`] stores one dense array per map
 //! on the given grid, as the thesis's fixed arrays did (`zeros(Y+500,
 //! X+500)`); arcs leaving the grid are clipped, as before.
-//! `process::prepare` draws the same cells of the same arcs on such a grid
-//! without a mapper (each thread adds whole arcs into arrays of its own,
-//! with none of the per-echo records and cell lists `add_batch` keeps for
-//! online use, which were most of its time and memory at 10^6 echoes); in
-//! debug builds, and so in the tests, every set of up to 20 k echoes it
-//! prepares is drawn again by [`Mapper::with_grid`]'s kind of mapper and
-//! compared.
+//! `process::prepare` is such a mapper without BU's arrays. A batch on a
+//! fixed grid draws its arcs straight into the arrays, each of up to
+//! [`ACCUMULATORS`] threads adding whole arcs (per-echo records and cell
+//! lists had been most of the time and memory at 10^6 echoes).
 //!
 //! # Incremental state, per method
 //! - VT and MP: the vote grid, one vote per cell an arc crosses, updated per
@@ -125,6 +122,7 @@ use crate::votes::VoteGrid;
 use crate::vt;
 use rayon::prelude::*;
 use std::collections::{BTreeSet, HashMap};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, MutexGuard};
 
 /// One of the seven arc-map processors: the thesis's five and the two the
@@ -452,6 +450,14 @@ impl<T: Copy + Default> Store<T> {
         }
     }
 
+    /// The whole array of a fixed grid, to write (`None` for tiles).
+    fn as_dense_mut(&mut self) -> Option<&mut [T]> {
+        match self {
+            Store::Dense(values) => Some(values),
+            Store::Tiled(_) => None,
+        }
+    }
+
     /// The cells of one tile, if allocated.
     fn tile(&self, key: TileKey) -> Option<&[T]> {
         match self {
@@ -755,6 +761,37 @@ fn apply_beams_to_store(
     }
 }
 
+/// The most threads a fixed grid's batch draws arcs on: each adds into
+/// arrays of its own (2 bytes a cell, 8 with DM's groups) but one, which
+/// adds into the mapper's; two keep `process::prepare` within the 20 bytes
+/// a cell [`crate::process::run_bytes`] counts.
+pub const ACCUMULATORS: usize = 2;
+
+/// Arcs handed to a drawing thread at a time.
+const DRAW_CHUNK: usize = 256;
+
+/// A placeholder for an echo without an arc (an error is returned then).
+fn no_arc() -> Arc {
+    Arc {
+        centre: Point2::origin(),
+        a: 0.0,
+        b: 0.0,
+        axis: 0.0,
+        start: 0.0,
+        end: 0.0,
+    }
+}
+
+/// A placeholder for an echo without a reading (an error is returned then).
+fn no_reading() -> tbf::Reading {
+    tbf::Reading {
+        sensor: Point2::origin(),
+        bearing: 0.0,
+        half_beamwidth: 0.0,
+        range: 0.0,
+    }
+}
+
 /// Beams per round of [`apply_beams_to_tiles`]: bounds the per-tile lists
 /// (a few tiles a beam, 4 bytes each).
 const BEAM_BLOCK: usize = 1 << 16;
@@ -970,6 +1007,25 @@ impl Mapper {
     /// Checks one echo and works out what it changes, without changing
     /// anything.
     fn ready(&self, index: usize, echo: &Echo) -> Result<Ready, MapperError> {
+        let (arc, reading) = self.checked(index, echo)?;
+        let bu = &self.params.bu;
+        // process::prepare's mapper keeps no BU arrays: no beams to work out.
+        let beam = |which| {
+            self.occupied
+                .is_some()
+                .then(|| bu::beam_of(echo, &self.lattice, bu, which))
+                .flatten()
+        };
+        Ok(Ready {
+            arc,
+            reading,
+            group: direction_group(echo.bearing),
+            beams: [beam(Which::Occupied), beam(Which::Empty)],
+        })
+    }
+
+    /// The echo's arc and TBF reading, or why it cannot be added.
+    fn checked(&self, index: usize, echo: &Echo) -> Result<(Arc, tbf::Reading), MapperError> {
         let arc = Arc::from_echo(echo, &self.params.arcs)
             .map_err(|error| MapperError::Echo { index, error })?;
         if self.tiled {
@@ -994,20 +1050,7 @@ impl Mapper {
         // Every echo with an arc has a reading (same checks).
         let reading =
             tbf::Reading::from_echo(echo).map_err(|error| MapperError::Echo { index, error })?;
-        let bu = &self.params.bu;
-        // process::prepare's mapper keeps no BU arrays: no beams to work out.
-        let beam = |which| {
-            self.occupied
-                .is_some()
-                .then(|| bu::beam_of(echo, &self.lattice, bu, which))
-                .flatten()
-        };
-        Ok(Ready {
-            arc,
-            reading,
-            group: direction_group(echo.bearing),
-            beams: [beam(Which::Occupied), beam(Which::Empty)],
-        })
+        Ok((arc, reading))
     }
 
     /// Adds one echo, as a robot's loop does when it arrives: its arc's
@@ -1019,7 +1062,7 @@ impl Mapper {
         crate::raster::rasterize_arc_with(&ready.arc, &self.lattice, &self.params.arcs, &mut cells);
         self.clock += 1;
         self.add_votes(&cells, &[(ready.group, cells.len())]);
-        self.add_beams(std::slice::from_ref(&ready));
+        self.add_beams(&[ready.beams]);
         self.arcs.push(ready.arc);
         self.readings.push(ready.reading);
         self.echo_count += 1;
@@ -1028,34 +1071,91 @@ impl Mapper {
 
     /// Adds echoes in order, in parallel where it changes nothing: the same
     /// state as [`Mapper::add`] on each in turn. All are checked first; if
-    /// one is invalid, none is added.
+    /// one is invalid, none is added, and the error names the first invalid
+    /// one in input order.
+    ///
+    /// On a fixed grid ([`Mapper::with_grid`]) the arcs are drawn straight
+    /// into the arrays: on up to [`ACCUMULATORS`] threads for a large
+    /// batch, each adding whole arcs, one into the mapper's arrays and the
+    /// others into arrays of their own that are added at the end
+    /// (saturating `+1` votes commute, so which thread drew which arc
+    /// changes nothing). A growing mapper lists each block's cells in
+    /// parallel and adds them to its tiles in order.
     pub fn add_batch(&mut self, echoes: &[Echo]) -> Result<(), MapperError> {
-        let ready: Vec<Ready> = echoes
+        // Checked first, in parallel; the first bad echo in input order is
+        // named, as a check one by one would name it.
+        let first_bad = AtomicUsize::new(usize::MAX);
+        let (arcs, readings): (Vec<Arc>, Vec<tbf::Reading>) = echoes
             .par_iter()
             .enumerate()
-            .map(|(index, e)| self.ready(index, e))
-            .collect::<Result<_, _>>()?;
-        // Rasterized in parallel, in blocks so that the cell lists in flight
-        // stay small (the issue measured 528 MB of them for 1 M echoes when
-        // the whole run was listed at once); then added in order.
+            .map(|(index, e)| {
+                self.checked(index, e).unwrap_or_else(|_| {
+                    first_bad.fetch_min(index, Ordering::Relaxed);
+                    (no_arc(), no_reading())
+                })
+            })
+            .unzip();
+        let first_bad = first_bad.into_inner();
+        if first_bad != usize::MAX {
+            return self.checked(first_bad, &echoes[first_bad]).map(|_| ());
+        }
         self.clock += 1;
+        let groups: Vec<u8> = if self.groups.is_some() {
+            echoes
+                .par_iter()
+                .map(|e| direction_group(e.bearing) as u8)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        if self.tiled {
+            self.add_arcs_listed(&arcs, &groups);
+        } else {
+            self.add_arcs_dense(&arcs, &groups);
+        }
+        if self.occupied.is_some() {
+            let (lattice, bu) = (self.lattice, self.params.bu);
+            for block in echoes.chunks(BEAM_BLOCK) {
+                let beams: Vec<[Option<bu::Beam>; 2]> = block
+                    .par_iter()
+                    .map(|e| {
+                        [Which::Occupied, Which::Empty].map(|w| bu::beam_of(e, &lattice, &bu, w))
+                    })
+                    .collect();
+                self.add_beams(&beams);
+            }
+        }
+        self.arcs.extend(arcs);
+        self.readings.extend(readings);
+        self.echo_count += echoes.len();
+        Ok(())
+    }
+
+    /// A growing mapper's arcs: rasterized in parallel, in blocks so that
+    /// the cell lists in flight stay small (the issue measured 528 MB of
+    /// them for 1 M echoes when the whole run was listed at once); then
+    /// added in order. `groups`: each arc's DM direction group, if kept.
+    fn add_arcs_listed(&mut self, arcs: &[Arc], groups: &[u8]) {
         const BLOCK: usize = 8192;
         const CHUNK: usize = 64;
-        for block in ready.chunks(BLOCK) {
+        for (b, block) in arcs.chunks(BLOCK).enumerate() {
             let lists: Vec<CellRuns> = block
                 .par_chunks(CHUNK)
-                .map(|chunk| {
+                .enumerate()
+                .map(|(c, chunk)| {
                     let mut cells = Vec::with_capacity(chunk.len() * 128);
                     let mut runs = Vec::with_capacity(chunk.len());
-                    for r in chunk {
+                    for (k, arc) in chunk.iter().enumerate() {
                         let before = cells.len();
                         crate::raster::rasterize_arc_with(
-                            &r.arc,
+                            arc,
                             &self.lattice,
                             &self.params.arcs,
                             &mut cells,
                         );
-                        runs.push((r.group, cells.len() - before));
+                        let i = b * BLOCK + c * CHUNK + k;
+                        let group = groups.get(i).map_or(0, |&g| usize::from(g));
+                        runs.push((group, cells.len() - before));
                     }
                     (cells, runs)
                 })
@@ -1064,11 +1164,93 @@ impl Mapper {
                 self.add_votes(cells, runs);
             }
         }
-        self.add_beams(&ready);
-        self.arcs.extend(ready.iter().map(|r| r.arc));
-        self.readings.extend(ready.iter().map(|r| r.reading));
-        self.echo_count += echoes.len();
-        Ok(())
+    }
+
+    /// A fixed grid's arcs, drawn into its dense arrays (see
+    /// [`Mapper::add_batch`]). `groups`: each arc's DM direction group, if
+    /// kept.
+    fn add_arcs_dense(&mut self, arcs: &[Arc], groups: &[u8]) {
+        let (lattice, opts) = (self.lattice, self.params.arcs);
+        let next = AtomicUsize::new(0);
+        // Draws arcs, a chunk at a time, until none is left: into `votes`
+        // and, with groups, into the arc's group array.
+        let draw = |mut votes: Option<&mut [u16]>, mut sub: Option<[&mut [u16]; 4]>| {
+            let mut cells = Vec::new();
+            loop {
+                let from = next.fetch_add(DRAW_CHUNK, Ordering::Relaxed);
+                if from >= arcs.len() {
+                    break;
+                }
+                for i in from..(from + DRAW_CHUNK).min(arcs.len()) {
+                    cells.clear();
+                    crate::raster::rasterize_arc_with(&arcs[i], &lattice, &opts, &mut cells);
+                    if let Some(votes) = votes.as_deref_mut() {
+                        crate::votes::add_votes(votes, &cells);
+                    }
+                    if let Some(sub) = sub.as_mut() {
+                        crate::votes::add_votes(sub[usize::from(groups[i])], &cells);
+                    }
+                }
+            }
+        };
+        // A second thread's arrays cost a pass over the grid to zero and one
+        // to add: worth it when the arcs' cells are of the grid's order.
+        let parallel = rayon::current_num_threads() >= 2
+            && ACCUMULATORS >= 2
+            && arcs.len() >= 2 * DRAW_CHUNK
+            && arcs.len() * 128 >= lattice.len();
+        let Some(votes) = self.votes.as_dense_mut() else {
+            return;
+        };
+        let mut own: Option<[&mut [u16]; 4]> = match &mut self.groups {
+            Some(groups) => {
+                let [a, b, c, d] = groups;
+                match (
+                    a.as_dense_mut(),
+                    b.as_dense_mut(),
+                    c.as_dense_mut(),
+                    d.as_dense_mut(),
+                ) {
+                    (Some(a), Some(b), Some(c), Some(d)) => Some([a, b, c, d]),
+                    _ => return,
+                }
+            }
+            None => None,
+        };
+        if !parallel {
+            draw(Some(votes), own);
+            return;
+        }
+        // The other thread counts each group apart (with groups) or the
+        // votes alone; the mapper's votes then take the groups' sum.
+        let with_groups = own.is_some();
+        let n = lattice.len();
+        let ((), theirs) = rayon::join(
+            || {
+                draw(
+                    Some(&mut *votes),
+                    own.as_mut().map(|g| g.each_mut().map(|g| &mut **g)),
+                )
+            },
+            || {
+                let mut arrays = vec![vec![0u16; n]; if with_groups { 4 } else { 1 }];
+                if with_groups {
+                    let [a, b, c, d] = &mut arrays[..] else {
+                        unreachable!("four arrays")
+                    };
+                    draw(None, Some([a, b, c, d]));
+                } else {
+                    draw(Some(&mut arrays[0]), None);
+                }
+                arrays
+            },
+        );
+        for (g, array) in theirs.iter().enumerate() {
+            crate::votes::add_saturating(votes, array);
+            if let Some(own) = own.as_mut() {
+                crate::votes::add_saturating(own[g], array);
+            }
+        }
     }
 
     /// One vote per listed cell, and one in the DM group of each run of
@@ -1091,14 +1273,14 @@ impl Mapper {
     /// BU: each beam applied over its cone in order to p_O now; p_E's
     /// beams queued for the next occupancy grid, their tiles counted in
     /// the view at once (so the view never depends on when it is asked).
-    fn add_beams(&mut self, ready: &[Ready]) {
+    fn add_beams(&mut self, beams: &[[Option<bu::Beam>; 2]]) {
         let (lattice, stamp, bu) = (self.lattice, self.clock, self.params.bu);
         if let Some(store) = &mut self.occupied {
-            let beams: Vec<bu::Beam> = ready.iter().filter_map(|r| r.beams[0]).collect();
-            apply_beams_to_store(store, &beams, &lattice, &bu, Which::Occupied, stamp);
+            let occupied: Vec<bu::Beam> = beams.iter().filter_map(|b| b[0]).collect();
+            apply_beams_to_store(store, &occupied, &lattice, &bu, Which::Occupied, stamp);
         }
         if let Some(empty) = &mut self.empty {
-            empty.queue(ready.iter().filter_map(|r| r.beams[1]), &lattice);
+            empty.queue(beams.iter().filter_map(|b| b[1]), &lattice);
         }
     }
 
@@ -1156,6 +1338,12 @@ impl Mapper {
         let mut views = self.views.lock();
         let values = pick(&mut views).refresh(self.clock, first, spec, stores, &fill);
         Ok((spec, values))
+    }
+
+    /// The arcs and TBF readings of every echo added, in order, for
+    /// `process::prepare`, which owns them from there.
+    pub(crate) fn into_arcs_and_readings(self) -> (Vec<Arc>, Vec<tbf::Reading>) {
+        (self.arcs, self.readings)
     }
 
     /// The arc map (every arc's votes) on the dense view.
@@ -1370,6 +1558,38 @@ mod tests {
             .num_threads(threads)
             .build()
             .unwrap()
+    }
+
+    #[test]
+    fn a_fixed_grid_draws_a_large_batch_on_two_threads_as_on_one_saturating_alike() {
+        // 100,000 echoes of two short arcs on a small grid, two in three
+        // on one: its cells saturate, and each of two threads draws part of
+        // the batch into arrays of its own. DM's groups too (the echoes face
+        // two ways), the other arc's group below saturation.
+        let spec = GridSpec::new(Point2::new(-0.3, -0.3), 0.01, 60, 60).unwrap();
+        let echoes: Vec<Echo> = (0..100_000)
+            .map(|k| {
+                let bearing = if k % 3 == 0 {
+                    0.0
+                } else {
+                    std::f64::consts::FRAC_PI_2
+                };
+                Echo::monostatic(Point2::origin(), bearing, BEAM, 0.2).unwrap()
+            })
+            .collect();
+        let draw = |threads: usize| {
+            pool(threads).install(|| {
+                let mut m = Mapper::with_grid(spec, Params::default()).unwrap();
+                m.add_batch(&echoes[..10]).unwrap();
+                m.add_batch(&echoes[10..]).unwrap();
+                (m.votes().unwrap(), m.sub_maps().unwrap())
+            })
+        };
+        let (votes, sub) = draw(1);
+        assert_eq!(votes.votes().iter().max(), Some(&u16::MAX));
+        let right = sub.grids.iter().find(|g| g.0 == Doi::of_group(0)).unwrap();
+        assert!(right.1.votes().iter().any(|&v| v > 20_000 && v < u16::MAX));
+        assert!(draw(2) == (votes, sub));
     }
 
     #[test]

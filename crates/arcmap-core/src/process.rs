@@ -361,18 +361,15 @@ pub fn prepare(set: &EchoSet, spec: GridSpec, params: &Params) -> Result<Prepare
     prepare_for(set, spec, params, &Method::ALL)
 }
 
-/// The untimed stage for `methods`: validates the echoes, draws the arc
-/// map and (for DM) its sub-maps on `spec` and lists the arcs, exactly as
-/// a [`Mapper`] on the fixed grid (the thesis's arrays) would: the same
-/// cells of the same arcs, whatever the thread count (debug builds check
-/// it against the mapper on small sets). What no method of `methods` reads
-/// is left out: DM's sub-maps, BU's copy of the echoes, TBF's readings.
+/// The untimed stage for `methods`: validates the echoes, and a
+/// [`Mapper`] on the fixed grid `spec` (the thesis's arrays, no BU state:
+/// BU is timed in [`run`]) draws the arc map and (for DM) its sub-maps and
+/// lists the arcs and TBF's readings. What no method of `methods` reads is
+/// left out: DM's direction groups are not drawn, BU's copy of the echoes
+/// and TBF's readings not kept.
 ///
-/// The arcs are drawn on at most [`ACCUMULATORS`] threads, each adding
-/// whole arcs into its own arrays (the votes, or DM's four direction
-/// groups, whose sum the votes then are); the arrays are summed at the
-/// end. Saturating `+1` votes commute, so which thread drew which arc
-/// changes nothing.
+/// The mapper draws a batch on up to [`ACCUMULATORS`] threads (see
+/// [`Mapper::add_batch`]); the arrays do not depend on the thread count.
 ///
 /// Refuses a grid whose whole run would exceed the process-wide memory
 /// budget ([`MemoryBudget::current`], see [`check_budget`]) before
@@ -383,69 +380,31 @@ pub fn prepare_for(
     params: &Params,
     methods: &[Method],
 ) -> Result<Prepared, ProcessError> {
-    use rayon::prelude::*;
     check_budget(&spec, params, MemoryBudget::current())?;
     let wants = |m: Method| methods.contains(&m);
     let echoes = &set.echoes;
-    // Every echo's arc; the first echo without one is named below, as a
-    // check of every echo first would name it.
-    let first_bad = std::sync::atomic::AtomicUsize::new(usize::MAX);
-    let arcs: Vec<Arc> = echoes
-        .par_iter()
-        .enumerate()
-        .map(|(i, e)| {
-            Arc::from_echo(e, &params.arcs).unwrap_or_else(|_| {
-                first_bad.fetch_min(i, std::sync::atomic::Ordering::Relaxed);
-                no_arc()
-            })
-        })
-        .collect();
-    let first_bad = first_bad.into_inner();
-    if first_bad != usize::MAX {
-        validate_echoes(echoes)?;
-        // A valid echo without an arc: the mapper's error, as before.
-        if let Err(error) = Arc::from_echo(&echoes[first_bad], &params.arcs) {
-            return Err(MapperError::Echo {
-                index: first_bad,
-                error,
-            }
-            .into());
-        }
+    // DM's four direction groups only when DM will read them.
+    let mut drawn = params.clone();
+    if !wants(Method::Dm) && matches!(params.dm.layout, DmLayout::Groups | DmLayout::AutoGroups) {
+        drawn.dm.layout = DmLayout::Single(Doi::Cols);
     }
-    let groups =
-        wants(Method::Dm) && matches!(params.dm.layout, DmLayout::Groups | DmLayout::AutoGroups);
-    let drawn = draw_arcs(&spec, &arcs, echoes, &params.arcs, groups)?;
-    let (votes, sub_maps) = if groups {
-        let votes = sum_saturating(&drawn);
-        let grids = drawn
-            .into_iter()
-            .enumerate()
-            .map(|(g, v)| Ok((Doi::of_group(g), VoteGrid::from_votes(spec, v)?)))
-            .collect::<Result<Vec<_>, GridError>>()?;
-        let sub = SubMaps { spec, grids };
-        let sub = if params.dm.layout == DmLayout::AutoGroups {
-            sub.with_auto_doi()
-        } else {
-            sub
-        };
-        (VoteGrid::from_votes(spec, votes)?, sub)
+    let mut mapper = Mapper::for_prepare(spec, drawn)?;
+    if let Err(error) = mapper.add_batch(echoes) {
+        // The first invalid echo is named as a check of every echo names it;
+        // a valid echo without an arc gives the mapper's error.
+        validate_echoes(echoes)?;
+        return Err(error.into());
+    }
+    let votes = mapper.votes()?;
+    let sub_maps = if wants(Method::Dm) {
+        mapper.sub_maps()?
     } else {
-        let votes = VoteGrid::from_votes(spec, drawn.into_iter().next().unwrap_or_default())?;
-        let sub = if !wants(Method::Dm) {
-            SubMaps {
-                spec,
-                grids: Vec::new(),
-            }
-        } else {
-            match params.dm.layout {
-                DmLayout::Single(doi) => SubMaps::single(votes.clone(), doi),
-                DmLayout::AutoSingle => SubMaps::single(votes.clone(), Doi::Cols).with_auto_doi(),
-                // The radial scan ignores the Cartesian direction.
-                _ => SubMaps::single(votes.clone(), Doi::Cols),
-            }
-        };
-        (votes, sub)
+        SubMaps {
+            spec,
+            grids: Vec::new(),
+        }
     };
+    let (arcs, readings) = mapper.into_arcs_and_readings();
     let prepared = Prepared {
         spec,
         votes,
@@ -457,125 +416,17 @@ pub fn prepare_for(
             Vec::new()
         },
         readings: if wants(Method::Tbf) {
-            tbf::readings_of(echoes)
+            readings
         } else {
             Vec::new()
         },
         has_echoes: true,
         methods: methods.to_vec(),
     };
-    if cfg!(debug_assertions) && echoes.len() <= DEBUG_CHECK_ECHOES {
-        check_against_mapper(set, spec, params, &prepared)?;
-    }
     Ok(prepared)
 }
 
-/// The most threads [`prepare_for`] draws arcs on: each adds into arrays
-/// of its own (2 bytes a cell, 8 with DM's groups), and two keep
-/// `prepare`'s arrays within the 20 bytes a cell [`run_bytes`] counts.
-pub const ACCUMULATORS: usize = 2;
-
-/// Arcs handed to a drawing thread at a time.
-const DRAW_CHUNK: usize = 256;
-
-/// Sets up to this many echoes are drawn again by a [`Mapper`] in debug
-/// builds, to check that [`prepare_for`] gives what the mapper gives.
-const DEBUG_CHECK_ECHOES: usize = 20_000;
-
-/// A placeholder for an echo without an arc (an error is returned then).
-fn no_arc() -> Arc {
-    Arc {
-        centre: crate::geometry::Point2::origin(),
-        a: 0.0,
-        b: 0.0,
-        axis: 0.0,
-        start: 0.0,
-        end: 0.0,
-    }
-}
-
-/// The votes of every arc, one `u16` array per cell of `spec`: one array
-/// of all arcs, or with `groups` one per DM direction group
-/// ([`dm::direction_group`] of the echo's bearing). See [`prepare_for`].
-fn draw_arcs(
-    spec: &GridSpec,
-    arcs: &[Arc],
-    echoes: &[Echo],
-    opts: &crate::arc::ArcOptions,
-    groups: bool,
-) -> Result<Vec<Vec<u16>>, GridError> {
-    use rayon::prelude::*;
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    let arrays = if groups { 4 } else { 1 };
-    let zeroed = || -> Result<Vec<Vec<u16>>, GridError> {
-        (0..arrays)
-            .map(|_| Ok(VoteGrid::new(*spec)?.votes))
-            .collect()
-    };
-    let next = AtomicUsize::new(0);
-    let draw = |out: &mut [Vec<u16>]| {
-        let mut cells = Vec::new();
-        loop {
-            let from = next.fetch_add(DRAW_CHUNK, Ordering::Relaxed);
-            if from >= arcs.len() {
-                break;
-            }
-            for i in from..(from + DRAW_CHUNK).min(arcs.len()) {
-                cells.clear();
-                crate::raster::rasterize_arc_with(&arcs[i], spec, opts, &mut cells);
-                let g = if groups {
-                    dm::direction_group(echoes[i].bearing)
-                } else {
-                    0
-                };
-                crate::votes::add_votes(&mut out[g], &cells);
-            }
-        }
-    };
-    let threads = rayon::current_num_threads().clamp(1, ACCUMULATORS);
-    let mut sets: Vec<Vec<Vec<u16>>> = (0..threads)
-        .into_par_iter()
-        .map(|_| {
-            let mut out = zeroed()?;
-            draw(&mut out);
-            Ok(out)
-        })
-        .collect::<Result<_, GridError>>()?;
-    let mut total = sets.swap_remove(0);
-    for other in &sets {
-        for (t, o) in total.iter_mut().zip(other) {
-            crate::votes::add_saturating(t, o);
-        }
-    }
-    Ok(total)
-}
-
-/// The cell-wise saturating sum of `arrays` (all of one length).
-fn sum_saturating(arrays: &[Vec<u16>]) -> Vec<u16> {
-    let mut sum = arrays.first().cloned().unwrap_or_default();
-    for a in &arrays[1.min(arrays.len())..] {
-        crate::votes::add_saturating(&mut sum, a);
-    }
-    sum
-}
-
-/// Debug builds: `prepared` is what a fixed-grid [`Mapper`] draws from
-/// `set` (votes, the sub-maps asked for, arcs, readings).
-fn check_against_mapper(
-    set: &EchoSet,
-    spec: GridSpec,
-    params: &Params,
-    prepared: &Prepared,
-) -> Result<(), ProcessError> {
-    let mut mapper = Mapper::for_prepare(spec, params.clone())?;
-    mapper.add_batch(&set.echoes)?;
-    assert_eq!(mapper.votes()?, prepared.votes, "prepare's votes");
-    if prepared.methods.contains(&Method::Dm) {
-        assert_eq!(mapper.sub_maps()?, prepared.sub_maps, "prepare's sub-maps");
-    }
-    assert_eq!(mapper.arcs(), &prepared.arcs[..], "prepare's arcs");
-    Ok(())
-}
+pub use crate::mapper::ACCUMULATORS;
 
 /// The result of one method.
 #[derive(Debug, Clone, PartialEq)]
@@ -884,46 +735,6 @@ mod tests {
             assert!(vt.sub_maps.grids.is_empty() && vt.echoes.is_empty());
             assert!(vt.readings.is_empty());
         }
-    }
-
-    #[test]
-    fn votes_drawn_on_two_threads_saturate_as_on_one() {
-        // 70,000 copies of one short arc in a 4 x 4 grid: every cell it
-        // passes gets more than u16::MAX votes, split between the threads.
-        let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, 4, 4).unwrap();
-        let arc = Arc {
-            centre: Point2::new(0.0, 0.0),
-            a: 0.025,
-            b: 0.025,
-            axis: 0.0,
-            start: 0.1,
-            end: 1.4,
-        };
-        let arcs = vec![arc; 70_000];
-        let echo = square_room().echoes[0];
-        let echoes = vec![echo; arcs.len()];
-        let opts = crate::arc::ArcOptions::default();
-        let draw = |threads: usize, groups: bool| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| draw_arcs(&spec, &arcs, &echoes, &opts, groups).unwrap())
-        };
-        for groups in [false, true] {
-            let one = draw(1, groups);
-            assert_eq!(one, draw(2, groups));
-            let g = if groups {
-                dm::direction_group(echo.bearing)
-            } else {
-                0
-            };
-            let drawn = one[g].iter().filter(|&&v| v > 0).count();
-            assert!(drawn > 0);
-            assert!(one[g].iter().all(|&v| v == 0 || v == u16::MAX));
-        }
-        let split = [vec![u16::MAX - 3, 7, 0], vec![5, u16::MAX, 0]];
-        assert_eq!(sum_saturating(&split), vec![u16::MAX, u16::MAX, 0]);
     }
 
     #[test]
