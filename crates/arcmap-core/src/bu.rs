@@ -63,9 +63,11 @@
 //! without branches, the cells outside the cone given a factor of 0 (which
 //! leaves a cell's value as it was, bit for bit): the same operations, so
 //! the same bits (tested against the cell-by-cell path), and the compiler
-//! works two cells at a time. On the 50 m floor at 1.05 M echoes this took
-//! p_O from 5.05 s to 3.8 s of CPU and p_E (a twentieth of the echoes)
-//! from 2.76 s to 1.18 s of wall time. The beams are worked out and
+//! works two cells at a time, four on a CPU with AVX (detected at run
+//! time; AVX has no fused multiply-add, so the bits stay the same). On the
+//! 50 m floor at 1.05 M echoes this took p_O from 5.05 s to 3.8 s of CPU
+//! and p_E (a twentieth of the echoes) from 2.76 s to 0.95 s of wall time
+//! (1.18 s without AVX). The beams are worked out and
 //! applied 65,536 echoes at a time, so they stay in cache.
 //! p_O visits the thin band around the arc (about 110 cells an echo on the
 //! floor); p_E the whole cone (about 4,600), which is why a growing
@@ -588,6 +590,29 @@ impl<'a> RowFactors<'a> {
             }
             return;
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            unsafe { self.fill_narrow_avx(col0, out) };
+            return;
+        }
+        self.fill_narrow(col0, out);
+    }
+
+    /// [`RowFactors::fill_narrow`] compiled for AVX: four cells at a time.
+    /// The same IEEE operations in the same order (AVX has no fused
+    /// multiply-add, and Rust never fuses on its own), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn fill_narrow_avx(&self, col0: usize, out: &mut [f64]) {
+        self.fill_narrow(col0, out);
+    }
+
+    /// The branch-free factors of a narrow beam's cells (see
+    /// [`BRANCH_FREE_MAX_HALF_BEAM`]).
+    #[inline(always)]
+    fn fill_narrow(&self, col0: usize, out: &mut [f64]) {
+        let beam = self.beam;
         let c0 = col0 as f64;
         // Locals, so the loops need not reload them after each store.
         let (dy, cos_b, sin_b) = (self.dy, beam.cos_b, beam.sin_b);
@@ -934,13 +959,21 @@ mod tests {
                     let dy = sp.origin.y + (row as f64 + 0.5) * sp.resolution - beam.apex.y;
                     let factors = RowFactors::new(&beam, &sp, &params, which, dy);
                     for col0 in (0..sp.width).step_by(SPAN) {
-                        let mut fast = [0.0; SPAN];
-                        let out = &mut fast[..SPAN.min(sp.width - col0)];
-                        factors.fill(col0, out);
-                        for (j, q) in out.iter().enumerate() {
-                            let slow = factors.cell(col0 + j);
-                            assert_eq!(q.to_bits(), slow.to_bits(), "echo {k} {which:?} row {row}");
-                            kept += usize::from(slow > 0.0);
+                        let n = SPAN.min(sp.width - col0);
+                        // `fill` (AVX where the CPU has it) and the plain
+                        // build of the same loop.
+                        let (mut fast, mut plain) = ([0.0; SPAN], [0.0; SPAN]);
+                        factors.fill(col0, &mut fast[..n]);
+                        if e.half_beamwidth < BRANCH_FREE_MAX_HALF_BEAM {
+                            factors.fill_narrow(col0, &mut plain[..n]);
+                        } else {
+                            plain = fast;
+                        }
+                        for j in 0..n {
+                            let slow = factors.cell(col0 + j).to_bits();
+                            assert_eq!(fast[j].to_bits(), slow, "echo {k} {which:?} row {row}");
+                            assert_eq!(plain[j].to_bits(), slow, "echo {k} {which:?} row {row}");
+                            kept += usize::from(fast[j] > 0.0);
                         }
                     }
                 }
