@@ -782,16 +782,6 @@ fn no_arc() -> Arc {
     }
 }
 
-/// A placeholder for an echo without a reading (an error is returned then).
-fn no_reading() -> tbf::Reading {
-    tbf::Reading {
-        sensor: Point2::origin(),
-        bearing: 0.0,
-        half_beamwidth: 0.0,
-        range: 0.0,
-    }
-}
-
 /// Beams per round of [`apply_beams_to_tiles`]: bounds the per-tile lists
 /// (a few tiles a beam, 4 bytes each).
 const BEAM_BLOCK: usize = 1 << 16;
@@ -872,8 +862,8 @@ pub struct Mapper {
     /// ATM's crossings and points, for the published variant: the arcs
     /// are inserted when an ATM map is asked for.
     atm: Option<AtmState>,
-    /// TBF's readings, one per echo, in order.
-    readings: Vec<tbf::Reading>,
+    /// TBF's readings, one per echo, in order (`None`: not kept).
+    readings: Option<Vec<tbf::Reading>>,
     echo_count: usize,
     /// The write clock: one tick per `add` or `add_batch`; tiles carry the
     /// tick of their last change.
@@ -910,20 +900,24 @@ impl Mapper {
             width: 2 * REACH,
             height: 2 * REACH,
         };
-        Mapper::on(lattice, true, params, true)
+        Mapper::on(lattice, true, params, true, true)
     }
 
     /// A mapper on a fixed grid (the thesis's arrays): one dense array per
     /// map, arcs outside the grid clipped.
     pub fn with_grid(spec: GridSpec, params: Params) -> Result<Mapper, MapperError> {
-        Mapper::on(spec, false, params, true)
+        Mapper::on(spec, false, params, true, true)
     }
 
-    /// A fixed-grid mapper without BU's arrays, as `process::prepare`
-    /// draws (its BU runs from the echoes inside the thesis's timing): the
-    /// debug builds' check of what `prepare` draws.
-    pub(crate) fn for_prepare(spec: GridSpec, params: Params) -> Result<Mapper, MapperError> {
-        Mapper::on(spec, false, params, false)
+    /// `process::prepare`'s fixed-grid mapper: no BU arrays (its BU runs
+    /// from the echoes inside the thesis's timing), and TBF's readings only
+    /// with `readings`.
+    pub(crate) fn for_prepare(
+        spec: GridSpec,
+        params: Params,
+        readings: bool,
+    ) -> Result<Mapper, MapperError> {
+        Mapper::on(spec, false, params, false, readings)
     }
 
     fn on(
@@ -931,6 +925,7 @@ impl Mapper {
         tiled: bool,
         params: Params,
         keep_bu: bool,
+        keep_readings: bool,
     ) -> Result<Mapper, MapperError> {
         let groups = match params.dm.layout {
             DmLayout::Groups | DmLayout::AutoGroups => Some([
@@ -962,7 +957,7 @@ impl Mapper {
             tiled,
             arcs: Vec::new(),
             atm,
-            readings: Vec::new(),
+            readings: keep_readings.then(Vec::new),
             echo_count: 0,
             clock: 0,
             views: Shared::default(),
@@ -1007,7 +1002,8 @@ impl Mapper {
     /// Checks one echo and works out what it changes, without changing
     /// anything.
     fn ready(&self, index: usize, echo: &Echo) -> Result<Ready, MapperError> {
-        let (arc, reading) = self.checked(index, echo)?;
+        let arc = self.checked(index, echo)?;
+        let reading = tbf::Reading::of_checked(echo);
         let bu = &self.params.bu;
         // process::prepare's mapper keeps no BU arrays: no beams to work out.
         let beam = |which| {
@@ -1024,8 +1020,9 @@ impl Mapper {
         })
     }
 
-    /// The echo's arc and TBF reading, or why it cannot be added.
-    fn checked(&self, index: usize, echo: &Echo) -> Result<(Arc, tbf::Reading), MapperError> {
+    /// The echo's arc, or why it cannot be added (an echo with an arc also
+    /// has a TBF reading: the same checks).
+    fn checked(&self, index: usize, echo: &Echo) -> Result<Arc, MapperError> {
         let arc = Arc::from_echo(echo, &self.params.arcs)
             .map_err(|error| MapperError::Echo { index, error })?;
         if self.tiled {
@@ -1047,10 +1044,7 @@ impl Mapper {
                 });
             }
         }
-        // Every echo with an arc has a reading (same checks).
-        let reading =
-            tbf::Reading::from_echo(echo).map_err(|error| MapperError::Echo { index, error })?;
-        Ok((arc, reading))
+        Ok(arc)
     }
 
     /// Adds one echo, as a robot's loop does when it arrives: its arc's
@@ -1064,7 +1058,9 @@ impl Mapper {
         self.add_votes(&cells, &[(ready.group, cells.len())]);
         self.add_beams(&[ready.beams]);
         self.arcs.push(ready.arc);
-        self.readings.push(ready.reading);
+        if let Some(readings) = &mut self.readings {
+            readings.push(ready.reading);
+        }
         self.echo_count += 1;
         Ok(())
     }
@@ -1085,16 +1081,16 @@ impl Mapper {
         // Checked first, in parallel; the first bad echo in input order is
         // named, as a check one by one would name it.
         let first_bad = AtomicUsize::new(usize::MAX);
-        let (arcs, readings): (Vec<Arc>, Vec<tbf::Reading>) = echoes
+        let arcs: Vec<Arc> = echoes
             .par_iter()
             .enumerate()
             .map(|(index, e)| {
                 self.checked(index, e).unwrap_or_else(|_| {
                     first_bad.fetch_min(index, Ordering::Relaxed);
-                    (no_arc(), no_reading())
+                    no_arc()
                 })
             })
-            .unzip();
+            .collect();
         let first_bad = first_bad.into_inner();
         if first_bad != usize::MAX {
             return self.checked(first_bad, &echoes[first_bad]).map(|_| ());
@@ -1126,7 +1122,10 @@ impl Mapper {
             }
         }
         self.arcs.extend(arcs);
-        self.readings.extend(readings);
+        if let Some(readings) = &mut self.readings {
+            // Every echo with an arc has a reading (the same checks).
+            readings.par_extend(echoes.par_iter().map(tbf::Reading::of_checked));
+        }
         self.echo_count += echoes.len();
         Ok(())
     }
@@ -1340,10 +1339,10 @@ impl Mapper {
         Ok((spec, values))
     }
 
-    /// The arcs and TBF readings of every echo added, in order, for
-    /// `process::prepare`, which owns them from there.
+    /// The arcs and TBF readings (empty if not kept) of every echo added,
+    /// in order, for `process::prepare`, which owns them from there.
     pub(crate) fn into_arcs_and_readings(self) -> (Vec<Arc>, Vec<tbf::Reading>) {
-        (self.arcs, self.readings)
+        (self.arcs, self.readings.unwrap_or_default())
     }
 
     /// The arc map (every arc's votes) on the dense view.
@@ -1437,7 +1436,13 @@ impl Mapper {
             }
             Method::Bu => ProcessedMap::Graded(self.occupancy()?),
             Method::Pm => ProcessedMap::Binary(pm::mark(&self.arcs, &self.spec()?)),
-            Method::Tbf => ProcessedMap::Binary(tbf::map(&self.readings, &self.spec()?, &p.tbf)),
+            Method::Tbf => {
+                let readings = self
+                    .readings
+                    .as_ref()
+                    .ok_or(MapperError::NotKept(Method::Tbf))?;
+                ProcessedMap::Binary(tbf::map(readings, &self.spec()?, &p.tbf))
+            }
         })
     }
 
@@ -1815,9 +1820,14 @@ mod tests {
         assert!(Mapper::new(f64::NAN, Params::default()).is_err());
         // An empty mapper still answers, with an empty map.
         assert_eq!(m.map(Method::Vt).unwrap().count_occupied(), 0);
-        // process::prepare's mapper keeps no BU state, and says so.
-        let prep = Mapper::for_prepare(room_spec(), Params::default()).unwrap();
+        // process::prepare's mapper keeps no BU state (nor, unless asked,
+        // TBF's readings), and says so.
+        let prep = Mapper::for_prepare(room_spec(), Params::default(), false).unwrap();
         assert_eq!(prep.map(Method::Bu), Err(MapperError::NotKept(Method::Bu)));
+        assert_eq!(
+            prep.map(Method::Tbf),
+            Err(MapperError::NotKept(Method::Tbf))
+        );
         assert!(prep.occupancy_grid().is_err());
     }
 

@@ -388,7 +388,7 @@ pub fn prepare_for(
     if !wants(Method::Dm) && matches!(params.dm.layout, DmLayout::Groups | DmLayout::AutoGroups) {
         drawn.dm.layout = DmLayout::Single(Doi::Cols);
     }
-    let mut mapper = Mapper::for_prepare(spec, drawn)?;
+    let mut mapper = Mapper::for_prepare(spec, drawn, wants(Method::Tbf))?;
     if let Err(error) = mapper.add_batch(echoes) {
         // The first invalid echo is named as a check of every echo names it;
         // a valid echo without an arc gives the mapper's error.
@@ -415,11 +415,7 @@ pub fn prepare_for(
         } else {
             Vec::new()
         },
-        readings: if wants(Method::Tbf) {
-            readings
-        } else {
-            Vec::new()
-        },
+        readings,
         has_echoes: true,
         methods: methods.to_vec(),
     };

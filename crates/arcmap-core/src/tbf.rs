@@ -116,21 +116,29 @@ impl Reading {
     /// longer than the transducers' distance).
     pub fn from_echo(echo: &Echo) -> Result<Reading, EchoError> {
         echo.validate()?;
-        let a = echo.path_length / 2.0;
-        let focal = echo.receiver - echo.transmitter;
-        let c = focal.norm() / 2.0;
-        if c > 0.0 && a <= c {
+        let c = (echo.receiver - echo.transmitter).norm() / 2.0;
+        if c > 0.0 && echo.path_length / 2.0 <= c {
             return Err(EchoError::ShorterThanSeparation {
                 path: echo.path_length,
                 separation: 2.0 * c,
             });
         }
-        Ok(Reading {
+        Ok(Reading::of_checked(echo))
+    }
+
+    /// The reading of an echo known to have one: one that passed
+    /// [`Echo::validate`] and whose path is longer than the transducers'
+    /// distance (as [`crate::Arc::from_echo`] checks).
+    pub(crate) fn of_checked(echo: &Echo) -> Reading {
+        let a = echo.path_length / 2.0;
+        let focal = echo.receiver - echo.transmitter;
+        let c = focal.norm() / 2.0;
+        Reading {
             sensor: echo.transmitter + focal / 2.0,
             bearing: echo.bearing,
             half_beamwidth: echo.half_beamwidth,
             range: (a * a - c * c).sqrt(),
-        })
+        }
     }
 
     /// Whether every field is finite and the range and half-beamwidth are
