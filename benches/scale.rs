@@ -9,7 +9,10 @@
 //! and of the occupancy grid after 1000 more echoes. Set-up prints the echo
 //! count, the stored cell bytes, one timed build, and each method's
 //! `occupied_detection_pct` (the quality measure) with the time of
-//! its first map (the whole view built). ATM alone: the batch function over
+//! its first map (the whole view built); after the benchmarks, once, the
+//! 1000 echoes added online and each map and the occupancy grid refreshed
+//! (the figures at 10^6 echoes, where criterion's samples would each clone
+//! the whole mapper). ATM alone: the batch function over
 //! all arcs (`atm_batch`) and 1000 arcs inserted one by one into its index
 //! (`atm_insert_1000_online`); filter them with `atm`.
 //!
@@ -311,6 +314,29 @@ fn benches(c: &mut Criterion) {
     });
     group.finish();
     atm_benches(c, &label, mapper.arcs(), extra, &spec, mapper.params());
+    // Once more outside criterion, whose samples would each clone the whole
+    // mapper (at 10^6 echoes, a second or more and a gigabyte): the 1000
+    // echoes added online, one by one, then every map and the occupancy
+    // grid refreshed, each timed once.
+    let mut mapper = mapper;
+    timed(
+        &format!("{} more echoes added one by one", extra.len()),
+        || {
+            for e in extra {
+                mapper.add(e).unwrap_or_else(|e| panic!("{e}"));
+            }
+        },
+    );
+    for method in [Method::Vt, Method::Mp, Method::Dm, Method::Bu, Method::Atm] {
+        timed(&format!("refresh of the {method} map after them"), || {
+            mapper.map(method)
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    }
+    timed("refresh of the occupancy grid after them", || {
+        mapper.occupancy_grid()
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
 }
 
 /// ATM alone on `arcs`: the batch, and `extra`'s arcs inserted one by one.
