@@ -782,6 +782,36 @@ fn no_arc() -> Arc {
     }
 }
 
+/// DM's sub-maps as `layout` lays them out: the four direction groups'
+/// grids (`groups`, in group order), or the arc map `votes` scanned one
+/// way, the way the map suggests, or radially.
+fn arrange_sub_maps(
+    spec: GridSpec,
+    layout: DmLayout,
+    groups: Option<Vec<VoteGrid>>,
+    votes: impl FnOnce() -> Result<VoteGrid, MapperError>,
+) -> Result<SubMaps, MapperError> {
+    Ok(match (groups, layout) {
+        (Some(groups), layout) => {
+            let grids = groups
+                .into_iter()
+                .enumerate()
+                .map(|(g, grid)| (Doi::of_group(g), grid))
+                .collect();
+            let sub = SubMaps { spec, grids };
+            if layout == DmLayout::AutoGroups {
+                sub.with_auto_doi()
+            } else {
+                sub
+            }
+        }
+        (None, DmLayout::Single(doi)) => SubMaps::single(votes()?, doi),
+        (None, DmLayout::AutoSingle) => SubMaps::single(votes()?, Doi::Cols).with_auto_doi(),
+        // The radial scan ignores the Cartesian direction.
+        (None, _) => SubMaps::single(votes()?, Doi::Cols),
+    })
+}
+
 /// Beams per round of [`apply_beams_to_tiles`]: bounds the per-tile lists
 /// (a few tiles a beam, 4 bytes each).
 const BEAM_BLOCK: usize = 1 << 16;
@@ -1339,12 +1369,6 @@ impl Mapper {
         Ok((spec, values))
     }
 
-    /// The arcs and TBF readings (empty if not kept) of every echo added,
-    /// in order, for `process::prepare`, which owns them from there.
-    pub(crate) fn into_arcs_and_readings(self) -> (Vec<Arc>, Vec<tbf::Reading>) {
-        (self.arcs, self.readings.unwrap_or_default())
-    }
-
     /// The arc map (every arc's votes) on the dense view.
     pub fn votes(&self) -> Result<VoteGrid, MapperError> {
         let (spec, votes) = self.view_of(|v| &mut v.votes, &[&self.votes], copy_cells)?;
@@ -1354,28 +1378,51 @@ impl Mapper {
     /// DM's sub-maps on the dense view, laid out as [`Params::dm`] asks.
     pub fn sub_maps(&self) -> Result<SubMaps, MapperError> {
         let spec = self.spec()?;
-        Ok(match (&self.groups, self.params.dm.layout) {
-            (Some(groups), layout) => {
+        let groups = match &self.groups {
+            Some(groups) => {
                 let mut grids = Vec::with_capacity(4);
                 for (g, store) in groups.iter().enumerate() {
                     let (_, votes) = self.view_of(|v| &mut v.groups[g], &[store], copy_cells)?;
-                    let grid = VoteGrid::from_votes(spec, votes)?;
-                    grids.push((Doi::of_group(g), grid));
+                    grids.push(VoteGrid::from_votes(spec, votes)?);
                 }
-                let sub = SubMaps { spec, grids };
-                if layout == DmLayout::AutoGroups {
-                    sub.with_auto_doi()
-                } else {
-                    sub
-                }
+                Some(grids)
             }
-            (None, DmLayout::Single(doi)) => SubMaps::single(self.votes()?, doi),
-            (None, DmLayout::AutoSingle) => {
-                SubMaps::single(self.votes()?, Doi::Cols).with_auto_doi()
+            None => None,
+        };
+        arrange_sub_maps(spec, self.params.dm.layout, groups, || self.votes())
+    }
+
+    /// A fixed grid's arc map, DM's sub-maps (if `sub_maps`; none
+    /// otherwise), arcs and TBF readings (empty if not kept), for
+    /// `process::prepare`, which owns them from there: the mapper's arrays
+    /// are moved, not copied.
+    pub(crate) fn into_prepared(
+        self,
+        sub_maps: bool,
+    ) -> Result<(VoteGrid, SubMaps, Vec<Arc>, Vec<tbf::Reading>), MapperError> {
+        let spec = self.lattice;
+        let dense = |store: Store<u16>| match store {
+            Store::Dense(values) => VoteGrid::from_votes(spec, values),
+            // Only `for_prepare` mappers (fixed grids) come here.
+            Store::Tiled(_) => Err(GridError::Invalid(
+                "a growing mapper has no fixed grid".into(),
+            )),
+        };
+        let layout = self.params.dm.layout;
+        let votes = dense(self.votes)?;
+        let sub = if sub_maps {
+            let groups = match self.groups {
+                Some(groups) => Some(groups.into_iter().map(dense).collect::<Result<_, _>>()?),
+                None => None,
+            };
+            arrange_sub_maps(spec, layout, groups, || Ok(votes.clone()))?
+        } else {
+            SubMaps {
+                spec,
+                grids: Vec::new(),
             }
-            // The radial scan ignores the Cartesian direction.
-            (None, _) => SubMaps::single(self.votes()?, Doi::Cols),
-        })
+        };
+        Ok((votes, sub, self.arcs, self.readings.unwrap_or_default()))
     }
 
     /// BU's occupancy probabilities p_O on the dense view.

@@ -232,9 +232,10 @@ pub enum ProcessError {
 }
 
 /// Bytes per cell of the arc maps `prepare` draws: the mapper's votes (u16)
-/// and, with [`DmLayout::Groups`], its four direction groups, then the
-/// same again as [`Prepared`]'s copies (a single or radial layout's
-/// sub-map is one more copy of the votes).
+/// and, with [`DmLayout::Groups`], its four direction groups; as much
+/// again for the second drawing thread's arrays (see [`ACCUMULATORS`]; the
+/// mapper's own arrays are then moved into [`Prepared`]), and a single or
+/// radial layout's sub-map, one more copy of the votes.
 fn prepare_cell_bytes(params: &Params) -> u64 {
     let votes = std::mem::size_of::<u16>() as u64;
     let dm = match params.dm.layout {
@@ -395,16 +396,7 @@ pub fn prepare_for(
         validate_echoes(echoes)?;
         return Err(error.into());
     }
-    let votes = mapper.votes()?;
-    let sub_maps = if wants(Method::Dm) {
-        mapper.sub_maps()?
-    } else {
-        SubMaps {
-            spec,
-            grids: Vec::new(),
-        }
-    };
-    let (arcs, readings) = mapper.into_arcs_and_readings();
+    let (votes, sub_maps, arcs, readings) = mapper.into_prepared(wants(Method::Dm))?;
     let prepared = Prepared {
         spec,
         votes,
