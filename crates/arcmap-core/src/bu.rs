@@ -58,8 +58,10 @@
 //! `atan2` and per-cell divisions this was 1.6 times fewer instructions for
 //! the same cells (callgrind, the 20 k-echo floor) and left the `f32` maps
 //! unchanged: the same bits on the 80 k-echo office floor for both arrays,
-//! and `reproduce` the same. For half-beamwidths under 0.5 rad (the
-//! thesis's 12.5 degrees and any practical sonar) the factors of a run of a row's cells are worked out
+//! and `reproduce` the same.
+//!
+//! For half-beamwidths under 0.5 rad (the thesis's 12.5 degrees and any
+//! practical sonar) the factors of a run of a row's cells are worked out
 //! without branches, the cells outside the cone given a factor of 0 (which
 //! leaves a cell's value as it was, bit for bit): the same operations, so
 //! the same bits (tested against the cell-by-cell path), and the compiler
@@ -67,8 +69,9 @@
 //! time; AVX has no fused multiply-add, so the bits stay the same). On the
 //! 50 m floor at 1.05 M echoes this took p_O from 5.05 s to 3.8 s of CPU
 //! and p_E (a twentieth of the echoes) from 2.76 s to 0.95 s of wall time
-//! (1.18 s without AVX). The beams are worked out and
-//! applied 65,536 echoes at a time, so they stay in cache.
+//! (1.18 s without AVX). The beams are worked out and applied 65,536
+//! echoes at a time, so they stay in cache.
+//!
 //! p_O visits the thin band around the arc (about 110 cells an echo on the
 //! floor); p_E the whole cone (about 4,600), which is why a growing
 //! mapper defers p_E to [`Mapper::occupancy_grid`](crate::mapper::Mapper::occupancy_grid),
