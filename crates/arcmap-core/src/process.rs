@@ -74,7 +74,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub use crate::mapper::{DmLayout, DmSettings, Method, Params, UnknownMethod};
+pub use crate::mapper::{DmLayout, DmSettings, Method, Params, UnknownMethod, ACCUMULATORS};
 
 use crate::arc::Arc;
 use crate::atm;
@@ -397,7 +397,7 @@ pub fn prepare_for(
         return Err(error.into());
     }
     let (votes, sub_maps, arcs, readings) = mapper.into_prepared(wants(Method::Dm))?;
-    let prepared = Prepared {
+    Ok(Prepared {
         spec,
         votes,
         sub_maps,
@@ -410,11 +410,8 @@ pub fn prepare_for(
         readings,
         has_echoes: true,
         methods: methods.to_vec(),
-    };
-    Ok(prepared)
+    })
 }
-
-pub use crate::mapper::ACCUMULATORS;
 
 /// The result of one method.
 #[derive(Debug, Clone, PartialEq)]
