@@ -17,13 +17,26 @@
 //!   circle is within a millimetre or so of the arc); the circles'
 //!   intersections are then refined by Newton's method on the exact
 //!   parametric curves (`point_at(t1) = point_at(t2)`, 2x2 solve) to machine
-//!   precision. A crossing that the circles miss while the exact arcs have
-//!   it is a near-tangent one (angle of order `sqrt(deviation / radius)`,
-//!   a few degrees), which the transversality test would reject anyway.
+//!   precision. Before that, each crossing is looked at by Newton's method
+//!   on the curves' implicit forms in the plane (the sum of the distances
+//!   to the foci, or to the centre, equal to its value on the curve:
+//!   square roots and no trigonometry a step), and dropped when it is
+//!   clearly below the angle (by a millionth) or outside a span (by
+//!   `1e-7` rad), far more than the two refinements of a crossing differ
+//!   (`1e-12`): on the office floor below, 22 of its 39 M refinements
+//!   were of such crossings. The parametric refinement still gives the
+//!   parameters of those kept, so the points keep their bits (the
+//!   plane's own parameters differ by about `1e-12`, which moved a
+//!   wall's point across a cell edge in the thesis's room 1). A crossing
+//!   that the circles miss while the exact arcs have it is a near-tangent
+//!   one (angle of order `sqrt(deviation / radius)`, a few degrees), which
+//!   the transversality test would reject anyway.
 //!   Every intersection is checked against both arcs' exact spans.
 //! - **Transversality.** The crossing angle is the angle between the two
 //!   tangent lines at the intersection, in `[0, 90]` degrees; kept when above
-//!   `min_crossing_angle`. The paper's numerical threshold could not be
+//!   `min_crossing_angle` (decided from the tangent of the threshold where
+//!   that is more than a billionth away, the arc tangent only otherwise:
+//!   the same decisions). The paper's numerical threshold could not be
 //!   retrieved here; the default, 10 degrees, is chosen so that arcs of
 //!   neighbouring wall-following poses (1.4 cm apart at 20-50 cm, crossing at
 //!   2-4 degrees, where a millimetre of range noise moves the crossing by
@@ -42,7 +55,10 @@
 //!   at the origin, not fitted to the data) that its bounding box covers,
 //!   each entry with the arc's box (in `f32`, rounded outwards) and its
 //!   stand-in circle, so that a query reads compact lists and touches an
-//!   arc's prepared form only when both pass. The candidates of arc `i` are
+//!   arc's prepared form only when both pass; each list also keeps the
+//!   union of the boxes of every run of 16 entries, so a query skips a run
+//!   that misses its box at one test (consecutive entries of a bucket
+//!   mostly come from one pass of the robot). The candidates of arc `i` are
 //!   the arcs `j < i` (input order) whose boxes overlap its box, found in
 //!   those buckets, and whose stand-in circles can cross at the
 //!   transversality angle (the test below); a pair is taken only in the
@@ -97,10 +113,11 @@
 //!   `arcmap reproduce` asks for every pair (`None`), as the thesis does,
 //!   and the default [`DEFAULT_MAX_PARTNERS`] is 16, which finds as many
 //!   of the floor's faces as 128 in a third of the time and memory.
-//! - **Memory** is linear: per arc its prepared form (168 bytes), a 56-byte
-//!   entry per bucket its box covers, and its crossing parameters (at most
-//!   `2 k` from its own partners, plus those of the later arcs that chose
-//!   it, which dominate at large `k`); no per-thread array over all arcs.
+//! - **Memory** is linear: per arc its prepared form (184 bytes), a 56-byte
+//!   entry per bucket its box covers (and a sixteenth of a 16-byte run
+//!   box), and its crossing parameters (at most `2 k` from its own
+//!   partners, plus those of the later arcs that chose it, which dominate
+//!   at large `k`); no per-thread array over all arcs.
 //!   [`AtmIndex::heap_bytes`] counts it. An arc whose box covers more than
 //!   1024 buckets goes to one list that every query scans, and itself
 //!   scans all earlier arcs.
@@ -112,25 +129,36 @@
 //!
 //!   | arcs | cap | batch wall / CPU | the index | arcs with a point | detected |
 //!   |---|---|---|---|---|---|
-//!   | 80 k | 16 (default) | 0.50 s / 0.85 s | 50 MB | 79 261 of 79 527 | 82.6 % |
-//!   | 80 k | 128 | 0.96 s / 1.72 s | 83 MB | 79 391 | 81.6 % |
-//!   | 80 k | none | 0.98 s / 1.74 s | 84 MB | 79 392 | 81.4 % |
-//!   | 1.05 M | 16 (default) | 13.4 s / 24.7 s | 719 MB | 1 047 986 of 1 052 815 | 96.7 % |
+//!   | 80 k | 16 (default) | 0.52 s / 0.85 s | 54 MB | 79 261 of 79 527 | 82.6 % |
+//!   | 80 k | 128 | 0.98 s / 1.76 s | 86 MB | 79 391 | 81.6 % |
+//!   | 80 k | none | 0.98 s / 1.77 s | 87 MB | 79 392 | 81.4 % |
+//!   | 1.05 M | 16 (default) | 11.2-12.2 s / 20.1-22.4 s | 739 MB | 1 047 986 of 1 052 815 | 96.7 % |
 //!   | 1.05 M | 128 | 48.5 s / 89.4 s | 2.65 GB | 1 052 502 | 97.2 % |
 //!
-//!   (A quiet machine, 2 cores, December 2026; "the index" is
-//!   [`AtmIndex::heap_bytes`]; the whole process peaked at 1.19 GB and
-//!   3.87 GB at 1.05 M with the simulator and the scoring. Before this
-//!   round's search, 1.05 M arcs at cap 16 took 72.4 s of CPU.)
+//!   (2 cores, December 2026, a noisy machine: the same binary's 1.05 M
+//!   batch ranged over 10 %; "the index" is [`AtmIndex::heap_bytes`]; the
+//!   whole process peaked at 1.25 GB and 3.87 GB at 1.05 M with the
+//!   simulator and the scoring. The 128 row is from before the runs and
+//!   the look in the plane. At 1.05 M and cap 16 the batch took 72.4 s of
+//!   CPU before the partners' search of stop 17, 24.7 s before the runs
+//!   and the look; side by side with that binary, `arcmap process -m
+//!   atm` on the floor's log took 11.4 s against 13.0 s, mean of three.)
 //!
-//!   The points are bit for bit those of the index before this round's
-//!   changes (the same hashes, every row). Where a query's time goes at
-//!   1.05 M arcs and `k = 16`: it reads about 740 list entries, 68 of
-//!   which pass the box and circle tests, and tests 63 of those (one in
-//!   four crosses) to find its 15 partners; 40 crossings are refined by
-//!   Newton's method and 19 kept. About two fifths of the time is
-//!   trigonometry (the refinements and the crossing parameters) and an
-//!   eighth the list scans. Linear at constant density: on the built-in
+//!   The points are bit for bit those of the index before these changes
+//!   (the same hashes, every row). Where a query's time goes at 1.05 M
+//!   arcs and `k = 16`: of the earlier arcs in its buckets' lists it
+//!   tests about 680 one by one (and skips about 1,350 more by 130 run
+//!   tests), 420 of which have a box that meets its own; 63 pass the
+//!   circle test and are intersected (one in four crosses) to find its
+//!   15 partners. Their stand-in circles give 37 crossings that need a
+//!   refinement; the look in the plane drops 21 of them (12 below the
+//!   angle, 9 outside a span) and 16 are refined and kept. What is left
+//!   is spread out: the list scans are about a third of the query's
+//!   time, the refinements and the crossings' parameters (sines, cosines
+//!   and arc tangents) most of the rest. With a cap of 8 the batch takes
+//!   about 30 % less time and detects 97.2 % of the faces, with more
+//!   occupied cells (534 k against 499 k) and fewer of the empty ones
+//!   right (93.4 % against 94.0 %): 16 stays the default. Linear at constant density: on the built-in
 //!   floors with Voronoi tracing (`arcmap process -m atm --resolution
 //!   0.05`), the method's CPU time per echo is 4.8, 3.0 and 3.3 µs on the
 //!   50, 100 and 200 m floors (13.5 k, 41.7 k and 93 k echoes). Listing
@@ -286,6 +314,9 @@ struct Prepared {
     /// Sine and cosine of the major axis' direction.
     axis_sin: f64,
     axis_cos: f64,
+    /// From the centre to one focus (the other is opposite): the
+    /// implicit form [`locate`] solves. Zero for a circle.
+    focus: Vector2,
     /// How far the stand-in circle may stray from the arc, for the
     /// prefilter's angle margin ([`StandIn`]).
     stand_in: StandIn,
@@ -376,21 +407,28 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
     // Bounding box from samples, padded by the largest sagitta between two
     // samples (radius of curvature at most a^2 / b).
     const SAMPLES: usize = 24;
+    // The samples' sines and cosines by rotation, from one `sin_cos` of
+    // the start and one of the step: their rounding (about `1e-15` over
+    // the 24 steps) is far inside the box's padding.
     let span = (arc.end - arc.start).min(TAU);
     let dt = span / SAMPLES as f64;
-    let mut min = arc.point_at(arc.start);
-    let mut max = min;
-    for k in 1..=SAMPLES {
-        let p = arc.point_at(arc.start + dt * k as f64);
+    let (axis_sin, axis_cos) = arc.axis.sin_cos();
+    let (step_sin, step_cos) = dt.sin_cos();
+    let (mut s, mut c) = (arc.start - arc.axis).sin_cos();
+    let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
+    let mut max = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for _ in 0..=SAMPLES {
+        let (x, y) = (arc.a * c, arc.b * s);
+        let p = arc.centre + Vector2::new(axis_cos * x - axis_sin * y, axis_sin * x + axis_cos * y);
         min = Point2::new(min.x.min(p.x), min.y.min(p.y));
         max = Point2::new(max.x.max(p.x), max.y.max(p.y));
+        (s, c) = (s * step_cos + c * step_sin, c * step_cos - s * step_sin);
     }
     let rc = arc.a * arc.a / arc.b.min(arc.a);
     let pad = rc * (1.0 - (dt / 2.0).cos()) + 1e-9 * (1.0 + rc);
     let min = Point2::new(min.x - pad, min.y - pad);
     let max = Point2::new(max.x + pad, max.y + pad);
     let exact_circle = arc.is_circle();
-    let (axis_sin, axis_cos) = arc.axis.sin_cos();
     let (circle_centre, circle_radius) = if exact_circle {
         (arc.centre, arc.a)
     } else {
@@ -422,6 +460,15 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
     } else {
         half.cos()
     };
+    // The foci lie on the larger axis, `sqrt(p^2 - q^2)` either side.
+    let (major, minor) = (arc.a.max(arc.b), arc.a.min(arc.b));
+    let (ux, uy) = if arc.a >= arc.b {
+        (axis_cos, axis_sin)
+    } else {
+        (-axis_sin, axis_cos)
+    };
+    let c = (major * major - minor * minor).sqrt();
+    let focus = Vector2::new(ux * c, uy * c);
     Some(Prepared {
         arc: *arc,
         min,
@@ -435,6 +482,7 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         exact_circle,
         axis_sin,
         axis_cos,
+        focus,
         stand_in: StandIn::of(arc, span, exact_circle, circle_radius),
     })
 }
@@ -477,15 +525,36 @@ fn parameter_of(arc: &Prepared, p: &Point2) -> f64 {
 /// `t` moved by whole turns into the arc's span, if it lies there (with a
 /// rounding tolerance).
 fn in_span(arc: &Arc, t: f64) -> Option<f64> {
-    const TOL: f64 = 1e-12;
+    in_span_within(arc, t, 1e-12)
+}
+
+/// [`in_span`] with a tolerance of `tol` radians.
+#[inline]
+fn in_span_within(arc: &Arc, t: f64, tol: f64) -> Option<f64> {
     let u = arc.start + (t - arc.start).rem_euclid(TAU);
-    if u <= arc.end + TOL {
+    if u <= arc.end + tol {
         return Some(u.min(arc.end));
     }
-    if u - TAU >= arc.start - TOL {
+    if u - TAU >= arc.start - tol {
         return Some(arc.start);
     }
     None
+}
+
+/// The arc's curve in implicit form at `x`: the sum of the distances to
+/// the foci less its value on the curve (for a circle, the distance to the
+/// centre less the radius), and its gradient, normal to the curve. No
+/// trigonometry: a refinement step costs a few square roots.
+#[inline]
+fn implicit(p: &Prepared, x: Point2) -> (f64, Vector2) {
+    let d = x - p.arc.centre;
+    if p.exact_circle {
+        let n = d.norm();
+        return (n - p.arc.a, d / n);
+    }
+    let (u, v) = (d + p.focus, d - p.focus);
+    let (nu, nv) = (u.norm(), v.norm());
+    (nu + nv - 2.0 * p.arc.a.max(p.arc.b), u / nu + v / nv)
 }
 
 /// Point and tangent of a prepared arc at `t`, with one `sin_cos`.
@@ -502,7 +571,8 @@ fn eval(p: &Prepared, t: f64) -> (Point2, Vector2) {
 }
 
 /// Newton's method on `A(t1) = B(t2)` from `(t1, t2)`; the solution and the
-/// two tangents there.
+/// two tangents there. The crossings' parameters, hence the points, come
+/// from here (two sines and cosines a step).
 fn refine(
     a: &Prepared,
     b: &Prepared,
@@ -528,6 +598,36 @@ fn refine(
     }
     None
 }
+
+/// Newton's method on the two curves' implicit forms from `x` (the
+/// stand-in circles' crossing), in the plane: the crossing of the exact
+/// curves and their normals there, `None` where it does not converge in
+/// 12 steps or the curves are (numerically) tangent. A look at the
+/// crossing at a few square roots a step, no trigonometry: [`crossings_with`]
+/// drops the crossings it shows to be clearly below the angle or outside
+/// a span before the parametric [`refine`], which gives the parameters.
+fn locate(a: &Prepared, b: &Prepared, mut x: Point2) -> Option<(Point2, Vector2, Vector2)> {
+    let tol = 1e-12 * (1.0 + a.arc.a.max(b.arc.a));
+    for _ in 0..12 {
+        let (fa, ga) = implicit(a, x);
+        let (fb, gb) = implicit(b, x);
+        if fa.abs() <= tol && fb.abs() <= tol {
+            return Some((x, ga, gb));
+        }
+        let det = ga.x * gb.y - ga.y * gb.x;
+        if det.is_nan() || det.abs() < 1e-14 {
+            return None;
+        }
+        // Solve (ga . d, gb . d) = (-fa, -fb).
+        x += Vector2::new((fb * ga.y - fa * gb.y) / det, (fa * gb.x - fb * ga.x) / det);
+    }
+    None
+}
+
+/// How far outside a span, radians, [`locate`]'s crossing must lie to be
+/// dropped before the parametric refinement: far more than the two
+/// refinements of a crossing differ (about `1e-12`).
+const CLEAR_SPAN: f64 = 1e-7;
 
 /// Span margin of the prefilter for arcs that are not exact circles,
 /// radians: far more than a stand-in circle's crossing can move.
@@ -572,12 +672,18 @@ struct Threshold {
     inv_sin_half: f64,
     cos_loose: f64,
     tan_loose: f64,
+    /// `cos_limit(ANGLE_MARGIN)`, the largest of all pairs' limits.
+    cos_widest: f64,
+    /// Whether [`Threshold::transversal`] may decide from `tan_min` alone
+    /// away from the threshold (not at or near 0 or 90 degrees, where the
+    /// tangent is no use).
+    tan_decides: bool,
 }
 
 impl Threshold {
     fn new(min_angle: f64) -> Threshold {
         let loose = min_angle - ANGLE_MARGIN;
-        Threshold {
+        let mut th = Threshold {
             min_angle,
             cos_min: min_angle.cos(),
             sin_min: min_angle.sin(),
@@ -592,7 +698,43 @@ impl Threshold {
                 f64::INFINITY
             },
             tan_loose: if loose > 0.0 { loose.tan() } else { 0.0 },
+            tan_decides: (1e-6..std::f64::consts::FRAC_PI_2 - 1e-6).contains(&min_angle),
+            cos_widest: 0.0,
+        };
+        th.cos_widest = th.cos_limit(ANGLE_MARGIN);
+        th
+    }
+
+    /// Whether curves with normals (or tangents) `u` and `v` cross at an
+    /// angle a millionth (relative) or more below the threshold, which no
+    /// difference between two refinements of the same crossing reaches.
+    #[inline]
+    fn clearly_below(&self, u: &Vector2, v: &Vector2) -> bool {
+        let cross = (u.x * v.y - u.y * v.x).abs();
+        self.tan_decides && cross < self.tan_min * u.dot(v).abs() * (1.0 - 1e-6)
+    }
+
+    /// Whether curves with normals (or tangents) `u` and `v` at a crossing
+    /// cross at more than `min_angle`: `atan2(|u x v|, |u . v|) >
+    /// min_angle`, the angle between the lines in `[0, 90]` degrees. Where
+    /// the cross product is more than a billionth away from `tan_min`
+    /// times the dot product the comparison of the two says the same (the
+    /// arc tangent is accurate to an ulp) and no arc tangent is taken;
+    /// only crossings within that of the threshold take one.
+    #[inline]
+    fn transversal(&self, u: &Vector2, v: &Vector2) -> bool {
+        let cross = (u.x * v.y - u.y * v.x).abs();
+        let dot = u.dot(v).abs();
+        if self.tan_decides {
+            let bound = self.tan_min * dot;
+            if cross > bound * (1.0 + 1e-9) {
+                return true;
+            }
+            if cross < bound * (1.0 - 1e-9) {
+                return false;
+            }
         }
+        cross.atan2(dot) > self.min_angle
     }
 
     /// The largest cosine of the circles' crossing angle a pair with
@@ -658,14 +800,18 @@ fn prefiltered_crossings(
 
 /// The transversal intersections of two prepared arcs, as parameter pairs.
 fn transversal_crossings(a: &Prepared, b: &Prepared, th: &Threshold, out: &mut Vec<(f64, f64)>) {
-    crossings_with(a, b, th, true, out)
+    crossings_with(a, b, th, true, true, out)
 }
 
+/// [`transversal_crossings`], with the prefilter on the stand-in circles
+/// and the look in the plane ([`locate`]) each left out when false (for
+/// tests: neither changes the crossings).
 fn crossings_with(
     a: &Prepared,
     b: &Prepared,
     th: &Threshold,
     prefilter: bool,
+    screen: bool,
     out: &mut Vec<(f64, f64)>,
 ) {
     let exact = a.exact_circle && b.exact_circle;
@@ -675,25 +821,27 @@ fn crossings_with(
         let (ca, cb) = (&a.circle, &b.circle);
         crate::geometry::circle_intersections(ca.centre, ca.radius, cb.centre, cb.radius)
     };
-    let min_angle = th.min_angle;
     for p in &pts[..n] {
-        let (t1, t2, angle) = if exact {
-            let u = p - a.circle.centre;
-            let v = p - b.circle.centre;
-            let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
-            (parameter_of(a, p), parameter_of(b, p), angle)
+        let (t1, t2) = if exact {
+            // The radii there, whose angle is the tangents'.
+            if !th.transversal(&(p - a.circle.centre), &(p - b.circle.centre)) {
+                continue;
+            }
+            (parameter_of(a, p), parameter_of(b, p))
         } else {
-            match refine(a, b, parameter_of(a, p), parameter_of(b, p)) {
-                Some((t1, t2, u, v)) => {
-                    let angle = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
-                    (t1, t2, angle)
+            if let Some((x, u, v)) = locate(a, b, *p).filter(|_| screen) {
+                if th.clearly_below(&u, &v)
+                    || in_span_within(&a.arc, parameter_of(a, &x), CLEAR_SPAN).is_none()
+                    || in_span_within(&b.arc, parameter_of(b, &x), CLEAR_SPAN).is_none()
+                {
+                    continue;
                 }
-                None => continue,
+            }
+            match refine(a, b, parameter_of(a, p), parameter_of(b, p)) {
+                Some((t1, t2, u, v)) if th.transversal(&u, &v) => (t1, t2),
+                _ => continue,
             }
         };
-        if angle <= min_angle {
-            continue;
-        }
         let (Some(t1), Some(t2)) = (in_span(&a.arc, t1), in_span(&b.arc, t2)) else {
             continue;
         };
@@ -770,7 +918,7 @@ pub struct AtmIndex {
     /// with their boxes, so that a query's box tests read one compact list.
     buckets: HashMap<Bucket, Lists>,
     /// Arcs covering too many buckets, ascending.
-    oversized: Vec<Entry>,
+    oversized: List,
     /// Per arc, its transversal crossing parameters, sorted by `total_cmp`.
     crossings: Vec<Vec<f64>>,
     /// Per arc, its reflection point (kept current).
@@ -821,12 +969,17 @@ impl Entry {
     /// crossings and more bytes an entry: measured slower here.
     #[inline]
     fn may_pair(&self, q: &Entry, th: &Threshold) -> bool {
-        let (a, b) = (&self.bounds, &q.bounds);
-        if !(a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]) {
+        if !boxes_meet(&self.bounds, &q.bounds) {
             return false;
         }
-        let cos_limit = th.cos_limit(self.stand_in.margin(&q.stand_in, th));
-        circles_may_cross(self.centre, self.radius, q.centre, q.radius, cos_limit)
+        // Most pairs fail at the loosest limit, with no margin worked out.
+        let (ra, rb) = (self.radius, q.radius);
+        let gap = (ra * ra + rb * rb - (self.centre - q.centre).norm_squared()).abs();
+        let scale = 2.0 * ra * rb;
+        if gap > scale * th.cos_widest {
+            return false;
+        }
+        gap <= scale * th.cos_limit(self.stand_in.margin(&q.stand_in, th))
     }
 }
 
@@ -839,7 +992,94 @@ impl Entry {
 /// with it, and so on: a query reads only the lists whose pairs it takes
 /// there, each pair once, with no list of the arcs seen.
 #[derive(Debug, Clone, Default)]
-struct Lists([Vec<Entry>; 4]);
+struct Lists([List; 4]);
+
+/// Whether two boxes (min x, min y, max x, max y) overlap.
+#[inline]
+fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
+    a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+}
+
+/// Entries of a list per run box ([`List::blocks`]).
+const RUN: usize = 16;
+
+/// One list of entries, ascending by index, with the union of the boxes
+/// of each run of [`RUN`] consecutive entries: a query skips a run whose
+/// union misses its box. Consecutive entries of a bucket mostly come from
+/// the same pass of the robot and have much the same boxes, while most
+/// entries a query reads miss its box (four in five on the office floor),
+/// so the runs skip most of them at one test each.
+#[derive(Debug, Clone, Default)]
+struct List {
+    entries: Vec<Entry>,
+    blocks: Vec<[f32; 4]>,
+}
+
+impl List {
+    fn push(&mut self, e: Entry) {
+        if self.entries.len().is_multiple_of(RUN) {
+            self.blocks.push(e.bounds);
+        } else if let Some(b) = self.blocks.last_mut() {
+            *b = [
+                b[0].min(e.bounds[0]),
+                b[1].min(e.bounds[1]),
+                b[2].max(e.bounds[2]),
+                b[3].max(e.bounds[3]),
+            ];
+        }
+        self.entries.push(e);
+    }
+
+    fn heap_bytes(&self) -> u64 {
+        (self.entries.capacity() * std::mem::size_of::<Entry>()
+            + self.blocks.capacity() * std::mem::size_of::<[f32; 4]>()) as u64
+    }
+
+    fn shrink_to_fit(&mut self) {
+        self.entries.shrink_to_fit();
+        self.blocks.shrink_to_fit();
+    }
+
+    /// The entries before arc `i`, to be read from the first.
+    fn before(&self, i: usize) -> Scan<'_> {
+        let end = self.entries.partition_point(|e| (e.index as usize) < i);
+        Scan {
+            list: self,
+            at: 0,
+            end,
+        }
+    }
+}
+
+/// A query's place in a [`List`].
+#[derive(Debug, Clone, Copy)]
+struct Scan<'a> {
+    list: &'a List,
+    at: usize,
+    end: usize,
+}
+
+impl Scan<'_> {
+    /// The index of the next entry that passes [`Entry::may_pair`] with
+    /// `query`.
+    #[inline]
+    fn next(&mut self, query: &Entry, th: &Threshold) -> Option<u32> {
+        while self.at < self.end {
+            if self.at.is_multiple_of(RUN)
+                && !boxes_meet(&self.list.blocks[self.at / RUN], &query.bounds)
+            {
+                self.at += RUN;
+                continue;
+            }
+            let e = &self.list.entries[self.at];
+            self.at += 1;
+            if e.may_pair(query, th) {
+                return Some(e.index);
+            }
+        }
+        None
+    }
+}
 
 impl Lists {
     /// The list of an arc whose box's corner is bucket `corner`, in
@@ -925,7 +1165,7 @@ impl AtmIndex {
             isolated: params.isolated,
             arcs: Vec::new(),
             buckets: HashMap::new(),
-            oversized: Vec::new(),
+            oversized: List::default(),
             crossings: Vec::new(),
             points: Vec::new(),
         }
@@ -942,7 +1182,7 @@ impl AtmIndex {
             .buckets
             .values()
             .flat_map(|l| l.0.iter())
-            .map(|v| vec(v.capacity(), size_of::<Entry>()))
+            .map(List::heap_bytes)
             .sum();
         let table = vec(self.buckets.capacity(), size_of::<(Bucket, Lists)>() + 1);
         let crossings: u64 = self
@@ -953,7 +1193,7 @@ impl AtmIndex {
         vec(self.arcs.capacity(), size_of::<Option<Prepared>>())
             + lists
             + table
-            + vec(self.oversized.capacity(), size_of::<Entry>())
+            + self.oversized.heap_bytes()
             + vec(self.crossings.capacity(), size_of::<Vec<f64>>())
             + crossings
             + vec(self.points.capacity(), size_of::<Option<Point2>>())
@@ -1066,8 +1306,8 @@ impl AtmIndex {
             self.buckets
                 .par_iter_mut()
                 .flat_map(|(_, l)| l.0.par_iter_mut())
-                .filter(|v| v.capacity() > v.len() + v.len() / 4 + 4)
-                .for_each(|v| v.shrink_to_fit());
+                .filter(|v| v.entries.capacity() > v.entries.len() + v.entries.len() / 4 + 4)
+                .for_each(List::shrink_to_fit);
         }
         touched.sort_unstable();
         touched.dedup();
@@ -1114,9 +1354,8 @@ impl AtmIndex {
     ) {
         out.clear();
         let query = Entry::new(i as u32, b);
-        let mut lists: Vec<&[Entry]> = Vec::new();
-        let all: Vec<Entry>;
-        let before = |list: &[Entry]| list.partition_point(|e| (e.index as usize) < i);
+        let mut lists: Vec<Scan> = Vec::new();
+        let mut all = List::default();
         match bucket_range(&b.bounds()) {
             Some((x0, y0, x1, y1)) => {
                 for y in y0..=y1 {
@@ -1129,43 +1368,36 @@ impl AtmIndex {
                         // it, only those whose corner is in this row.
                         for (slot, list) in slots.iter().enumerate() {
                             if (x == x0 || slot & 2 != 0) && (y == y0 || slot & 1 != 0) {
-                                lists.push(&list[..before(list)]);
+                                lists.push(list.before(i));
                             }
                         }
                     }
                 }
-                lists.push(&self.oversized[..before(&self.oversized)]);
+                lists.push(self.oversized.before(i));
             }
             None => {
                 // Rare (an arc many metres long): every earlier arc, once.
-                all = (0..i)
-                    .filter_map(|j| Some(Entry::new(j as u32, self.arcs[j].as_ref()?)))
-                    .collect();
-                lists.push(&all);
+                for (j, a) in self.arcs[..i].iter().enumerate() {
+                    if let Some(a) = a {
+                        all.push(Entry::new(j as u32, a));
+                    }
+                }
+                lists.push(all.before(i));
             }
         }
         let th = &self.threshold;
         // Each list's next candidate, merged in ascending index order (a
         // pair is in one list only): the search reads the lists no further
         // than the `cap`-th partner.
-        let next = |list: &mut &[Entry]| -> Option<u32> {
-            while let Some((e, rest)) = list.split_first() {
-                *list = rest;
-                if e.may_pair(&query, th) {
-                    return Some(e.index);
-                }
-            }
-            None
-        };
         heads.clear();
         for (k, list) in lists.iter_mut().enumerate() {
-            if let Some(j) = next(list) {
+            if let Some(j) = list.next(&query, th) {
                 heads.push(Reverse((j, k as u32)));
             }
         }
         let mut found = 0;
         while let Some(Reverse((j, k))) = heads.pop() {
-            if let Some(n) = next(&mut lists[k as usize]) {
+            if let Some(n) = lists[k as usize].next(&query, th) {
                 heads.push(Reverse((n, k)));
             }
             let Some(a) = &self.arcs[j as usize] else {
@@ -1640,14 +1872,58 @@ mod tests {
                 for j in i + 1..prepared.len() {
                     with.clear();
                     without.clear();
-                    crossings_with(&prepared[i], &prepared[j], &min, true, &mut with);
-                    crossings_with(&prepared[i], &prepared[j], &min, false, &mut without);
+                    crossings_with(&prepared[i], &prepared[j], &min, true, true, &mut with);
+                    crossings_with(&prepared[i], &prepared[j], &min, false, true, &mut without);
                     assert_eq!(with, without, "arcs {i} {j}");
                     kept += with.len();
                 }
             }
         }
         assert!(kept > 200, "{kept}");
+    }
+
+    /// The look in the plane drops only crossings the parametric
+    /// refinement would drop: the crossings are the same bits with and
+    /// without it, and it does drop some (below the angle, or outside a
+    /// span).
+    #[test]
+    fn the_look_in_the_plane_drops_no_crossing() {
+        let arcs = scatter(400);
+        let prepared: Vec<Prepared> = arcs.iter().filter_map(prepare).collect();
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        let (mut kept, mut dropped) = (0, 0);
+        for min_deg in [0.0f64, 3.0, 10.0, 30.0] {
+            let th = Threshold::new(min_deg.to_radians());
+            for i in 0..prepared.len() {
+                for j in i + 1..prepared.len() {
+                    let (a, b) = (&prepared[i], &prepared[j]);
+                    with.clear();
+                    without.clear();
+                    crossings_with(a, b, &th, false, true, &mut with);
+                    crossings_with(a, b, &th, false, false, &mut without);
+                    assert_eq!(with, without, "arcs {i} {j} at {min_deg} degrees");
+                    kept += with.len();
+                    if a.exact_circle && b.exact_circle {
+                        continue;
+                    }
+                    let (c, r) = (
+                        (a.circle.centre, a.circle.radius),
+                        (b.circle.centre, b.circle.radius),
+                    );
+                    let (pts, n) = crate::geometry::circle_intersections(c.0, c.1, r.0, r.1);
+                    for p in &pts[..n] {
+                        if let Some((x, u, v)) = locate(a, b, *p) {
+                            let out = |q: &Prepared| {
+                                in_span_within(&q.arc, parameter_of(q, &x), CLEAR_SPAN).is_none()
+                            };
+                            dropped += usize::from(th.clearly_below(&u, &v) || out(a) || out(b));
+                        }
+                    }
+                }
+            }
+        }
+        assert!(kept > 200, "{kept}");
+        assert!(dropped > 1000, "{dropped}");
     }
 
     /// The stand-in margins hold with their factor of two to spare: where
