@@ -969,14 +969,15 @@ impl Entry {
     /// crossings and more bytes an entry: measured slower here.
     #[inline]
     fn may_pair(&self, q: &Entry, th: &Threshold) -> bool {
-        if !boxes_meet(&self.bounds, &q.bounds) {
-            return false;
-        }
-        // Most pairs fail at the loosest limit, with no margin worked out.
+        // The box test and the loosest circle test (most pairs fail one,
+        // with no margin worked out) without a branch between them: each
+        // alone passes too often to be predicted, both together seldom.
+        let (a, b) = (&self.bounds, &q.bounds);
+        let boxes = (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3]);
         let (ra, rb) = (self.radius, q.radius);
         let gap = (ra * ra + rb * rb - (self.centre - q.centre).norm_squared()).abs();
         let scale = 2.0 * ra * rb;
-        if gap > scale * th.cos_widest {
+        if !(boxes & (gap <= scale * th.cos_widest)) {
             return false;
         }
         gap <= scale * th.cos_limit(self.stand_in.margin(&q.stand_in, th))
