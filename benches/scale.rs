@@ -3,7 +3,9 @@
 //! Poses on a grid in every room, looking along +-x and +-y with a small
 //! deterministic jitter; echoes from arcmap's simulator (exact geometry).
 //!
-//! Times the batch build (`add_batch`, all echoes), each method's map on the
+//! Times `process::prepare_for` as `arcmap process -m vt` runs it
+//! (`prepare_vt`; the set-up also prints its peak memory), the batch
+//! build (`add_batch`, all echoes), each method's map on the
 //! built state (its views already refreshed by the set-up: VT's and BU's
 //! maps are then a copy), `add` per echo online, and one refresh per method
 //! and of the occupancy grid after 1000 more echoes. Set-up prints the echo
@@ -31,7 +33,7 @@ use arcmap_core::atm::{self, AtmIndex};
 use arcmap_core::bu::{self, BuParams};
 use arcmap_core::mapper::{Mapper, Method, Params};
 use arcmap_core::world::{Scoring, World};
-use arcmap_core::{metrics, Aabb, Echo, GridSpec, PairPose, PlannerKind, Point2, Segment};
+use arcmap_core::{metrics, process, Aabb, Echo, GridSpec, PairPose, PlannerKind, Point2, Segment};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 mod common;
 
@@ -145,6 +147,24 @@ fn resident_bytes() -> u64 {
     pages * 4096
 }
 
+/// This process's peak resident memory since the last
+/// [`reset_peak_resident`], bytes (`VmHWM` of `/proc/self/status`); 0
+/// where there is no procfs.
+fn peak_resident_bytes() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .map_or(0, |kib| kib * 1024)
+}
+
+/// Resets the peak that [`peak_resident_bytes`] reads to the resident
+/// memory now (Linux's `clear_refs` 5); a no-op elsewhere.
+fn reset_peak_resident() {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+}
+
 /// Runs `f`, printing its wall and CPU time under `what`.
 fn timed<T>(what: &str, f: impl FnOnce() -> T) -> T {
     let (start, cpu) = (std::time::Instant::now(), cpu_seconds());
@@ -176,6 +196,34 @@ fn benches(c: &mut Criterion) {
             .unwrap_or_else(|e| panic!("writing the log: {e}"));
         eprintln!("scale: wrote {} echoes to {path:?}", set.echoes.len());
     }
+    // `process::prepare` as `arcmap process -m vt` runs it on the whole
+    // set (the first row): the vote grid and the arcs on the
+    // floor's fixed grid, with the thesis's settings for a world of walls.
+    let floor =
+        GridSpec::new(Point2::new(-1.0, -1.0), 0.02, 2600, 2600).unwrap_or_else(|e| panic!("{e}"));
+    let prepare_params = process::Params::for_scenario(&set.scenario);
+    let prepare = || {
+        process::prepare_for(&set, floor, &prepare_params, &[Method::Vt])
+            .unwrap_or_else(|e| panic!("prepare: {e}"))
+    };
+    if std::env::var_os("ARCMAP_SCALE_ONLY_ATM").is_none() {
+        let resident = resident_bytes();
+        reset_peak_resident();
+        let what = format!("process::prepare_for (vt) of {} echoes", set.echoes.len());
+        drop(timed(&what, prepare));
+        eprintln!(
+            "scale: prepare: peak {:.0} MB above the {:.0} MB resident before",
+            peak_resident_bytes().saturating_sub(resident) as f64 / 1e6,
+            resident as f64 / 1e6
+        );
+        let mut group = c.benchmark_group("scale");
+        group.sample_size(10);
+        group.throughput(Throughput::Elements(set.echoes.len() as u64));
+        group.bench_function(format!("{}k/prepare_vt", set.echoes.len() / 1000), |b| {
+            b.iter(prepare)
+        });
+        group.finish();
+    }
     let echoes = set.echoes;
     let (extra, first) = echoes.split_at(1000);
     // DM's window, metres (ARCMAP_SCALE_WINDOW): by default one room, the
@@ -185,10 +233,8 @@ fn benches(c: &mut Criterion) {
         .ok()
         .and_then(|s| s.parse().ok())
         .or(Some(ROOM));
-    // BU's map as `process` makes it (p_O only, on a fixed grid over the
-    // floor): the "BU" row.
-    let floor =
-        GridSpec::new(Point2::new(-1.0, -1.0), 0.02, 2600, 2600).unwrap_or_else(|e| panic!("{e}"));
+    // BU's map as `process` makes it (p_O only, on `floor`): the issue's
+    // "BU" row.
     let label = format!("{}k", echoes.len() / 1000);
     if std::env::var_os("ARCMAP_SCALE_ONLY_ATM").is_some() {
         let p = params(window);
