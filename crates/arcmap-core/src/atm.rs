@@ -829,7 +829,7 @@ fn crossings_with(
             }
             (parameter_of(a, p), parameter_of(b, p))
         } else {
-            if let Some((x, u, v)) = locate(a, b, *p).filter(|_| screen) {
+            if let Some((x, u, v)) = screen.then(|| locate(a, b, *p)).flatten() {
                 if th.clearly_below(&u, &v)
                     || in_span_within(&a.arc, parameter_of(a, &x), CLEAR_SPAN).is_none()
                     || in_span_within(&b.arc, parameter_of(b, &x), CLEAR_SPAN).is_none()
