@@ -647,8 +647,7 @@ fn may_cross(a: &StandCircle, b: &StandCircle, p: &Point2, tan_min: f64) -> bool
         return false;
     }
     // The tangents are normal to the radii: their angle is the radii's.
-    let cross = (u.x * v.y - u.y * v.x).abs();
-    let dot = u.dot(&v).abs();
+    let (cross, dot) = cross_dot(&u, &v);
     cross >= tan_min * dot
 }
 
@@ -710,8 +709,8 @@ impl Threshold {
     /// difference between two refinements of the same crossing reaches.
     #[inline]
     fn clearly_below(&self, u: &Vector2, v: &Vector2) -> bool {
-        let cross = (u.x * v.y - u.y * v.x).abs();
-        self.tan_decides && cross < self.tan_min * u.dot(v).abs() * (1.0 - 1e-6)
+        let (cross, dot) = cross_dot(u, v);
+        self.tan_decides && cross < self.tan_min * dot * (1.0 - 1e-6)
     }
 
     /// Whether curves with normals (or tangents) `u` and `v` at a crossing
@@ -723,8 +722,7 @@ impl Threshold {
     /// only crossings within that of the threshold take one.
     #[inline]
     fn transversal(&self, u: &Vector2, v: &Vector2) -> bool {
-        let cross = (u.x * v.y - u.y * v.x).abs();
-        let dot = u.dot(v).abs();
+        let (cross, dot) = cross_dot(u, v);
         if self.tan_decides {
             let bound = self.tan_min * dot;
             if cross > bound * (1.0 + 1e-9) {
@@ -758,6 +756,13 @@ impl Threshold {
     }
 }
 
+/// `|u x v|` and `|u . v|`: the sine and cosine of the angle between the
+/// lines along `u` and `v`, in `[0, 90]` degrees, times `|u| |v|`.
+#[inline]
+fn cross_dot(u: &Vector2, v: &Vector2) -> (f64, f64) {
+    ((u.x * v.y - u.y * v.x).abs(), u.dot(v).abs())
+}
+
 /// Whether circles about `ca` and `cb` of radii `ra` and `rb` cross (if at
 /// all) at an angle whose cosine is at most `cos_min`: they cross at the
 /// same angle at both points, the angle between the radii there, whose
@@ -765,8 +770,17 @@ impl Threshold {
 /// 1` is no crossing.
 #[inline]
 fn circles_may_cross(ca: Point2, ra: f64, cb: Point2, rb: f64, cos_min: f64) -> bool {
+    let (gap, scale) = circles_gap(ca, ra, cb, rb);
+    gap <= scale * cos_min
+}
+
+/// `|ra^2 + rb^2 - d^2|` and `2 ra rb` of two circles: they cross at an
+/// angle whose cosine is at most `c` when the first is at most `c` times
+/// the second ([`circles_may_cross`]).
+#[inline]
+fn circles_gap(ca: Point2, ra: f64, cb: Point2, rb: f64) -> (f64, f64) {
     let d2 = (ca - cb).norm_squared();
-    (ra * ra + rb * rb - d2).abs() <= 2.0 * ra * rb * cos_min
+    ((ra * ra + rb * rb - d2).abs(), 2.0 * ra * rb)
 }
 
 /// The stand-in circles' crossings that may be transversal crossings of
@@ -972,11 +986,8 @@ impl Entry {
         // The box test and the loosest circle test (most pairs fail one,
         // with no margin worked out) without a branch between them: each
         // alone passes too often to be predicted, both together seldom.
-        let (a, b) = (&self.bounds, &q.bounds);
-        let boxes = (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3]);
-        let (ra, rb) = (self.radius, q.radius);
-        let gap = (ra * ra + rb * rb - (self.centre - q.centre).norm_squared()).abs();
-        let scale = 2.0 * ra * rb;
+        let boxes = boxes_meet(&self.bounds, &q.bounds);
+        let (gap, scale) = circles_gap(self.centre, self.radius, q.centre, q.radius);
         if !(boxes & (gap <= scale * th.cos_widest)) {
             return false;
         }
@@ -995,13 +1006,14 @@ impl Entry {
 #[derive(Debug, Clone, Default)]
 struct Lists([List; 4]);
 
-/// Whether two boxes (min x, min y, max x, max y) overlap.
+/// Whether two boxes (min x, min y, max x, max y) overlap; all four
+/// comparisons, no branch (see [`Entry::may_pair`]).
 #[inline]
 fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
-    a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+    (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
 }
 
-/// Entries of a list per run box ([`List::blocks`]).
+/// Entries of a list per run box ([`List::runs`]).
 const RUN: usize = 16;
 
 /// One list of entries, ascending by index, with the union of the boxes
@@ -1013,14 +1025,14 @@ const RUN: usize = 16;
 #[derive(Debug, Clone, Default)]
 struct List {
     entries: Vec<Entry>,
-    blocks: Vec<[f32; 4]>,
+    runs: Vec<[f32; 4]>,
 }
 
 impl List {
     fn push(&mut self, e: Entry) {
         if self.entries.len().is_multiple_of(RUN) {
-            self.blocks.push(e.bounds);
-        } else if let Some(b) = self.blocks.last_mut() {
+            self.runs.push(e.bounds);
+        } else if let Some(b) = self.runs.last_mut() {
             *b = [
                 b[0].min(e.bounds[0]),
                 b[1].min(e.bounds[1]),
@@ -1033,12 +1045,12 @@ impl List {
 
     fn heap_bytes(&self) -> u64 {
         (self.entries.capacity() * std::mem::size_of::<Entry>()
-            + self.blocks.capacity() * std::mem::size_of::<[f32; 4]>()) as u64
+            + self.runs.capacity() * std::mem::size_of::<[f32; 4]>()) as u64
     }
 
     fn shrink_to_fit(&mut self) {
         self.entries.shrink_to_fit();
-        self.blocks.shrink_to_fit();
+        self.runs.shrink_to_fit();
     }
 
     /// The entries before arc `i`, to be read from the first.
@@ -1067,7 +1079,7 @@ impl Scan<'_> {
     fn next(&mut self, query: &Entry, th: &Threshold) -> Option<u32> {
         while self.at < self.end {
             if self.at.is_multiple_of(RUN)
-                && !boxes_meet(&self.list.blocks[self.at / RUN], &query.bounds)
+                && !boxes_meet(&self.list.runs[self.at / RUN], &query.bounds)
             {
                 self.at += RUN;
                 continue;
@@ -1951,7 +1963,10 @@ mod tests {
                 );
                 for p in &pts[..n] {
                     let (u, v) = (p - a.circle.centre, p - b.circle.centre);
-                    let circles = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+                    let circles = {
+                        let (cross, dot) = cross_dot(&u, &v);
+                        cross.atan2(dot)
+                    };
                     // The margin is only used near the threshold.
                     if circles < th.min_angle / 2.0 {
                         continue;
@@ -1963,7 +1978,10 @@ mod tests {
                     if in_span(&a.arc, t1).is_none() || in_span(&b.arc, t2).is_none() {
                         continue;
                     }
-                    let curves = (u.x * v.y - u.y * v.x).abs().atan2(u.dot(&v).abs());
+                    let curves = {
+                        let (cross, dot) = cross_dot(&u, &v);
+                        cross.atan2(dot)
+                    };
                     let margin = a.stand_in.margin(&b.stand_in, &th);
                     if margin < ANGLE_MARGIN {
                         worst = worst.max((curves - circles).abs() / margin);
