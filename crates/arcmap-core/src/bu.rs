@@ -555,11 +555,8 @@ struct RowFactors<'a> {
     res: f64,
     y: f64,
     dy: f64,
-    per_theta0: f64,
-    per_eps: f64,
     r_min: f64,
     top: f64,
-    per_empty: f64,
 }
 
 impl<'a> RowFactors<'a> {
@@ -573,11 +570,8 @@ impl<'a> RowFactors<'a> {
             res: spec.resolution,
             y: beam.apex.y + dy,
             dy,
-            per_theta0: beam.per_theta0,
-            per_eps: beam.per_eps,
             r_min: params.r_min,
             top,
-            per_empty: beam.per_empty,
         }
     }
 
@@ -620,11 +614,11 @@ impl<'a> RowFactors<'a> {
         // Locals, so the loops need not reload them after each store.
         let (dy, cos_b, sin_b) = (self.dy, beam.cos_b, beam.sin_b);
         let (origin_x, res, apex_x) = (self.origin_x, self.res, beam.apex.x);
-        let (theta0, per_theta0) = (beam.half_beamwidth, self.per_theta0);
+        let (theta0, per_theta0) = (beam.half_beamwidth, beam.per_theta0);
         let (centre, scale, lo, hi) = match self.which {
             // |sigma - r| < r_eps, as |u| < 1
-            Which::Occupied => (beam.range, self.per_eps, f64::NEG_INFINITY, f64::INFINITY),
-            Which::Empty => (self.r_min, self.per_empty, self.r_min, self.top),
+            Which::Occupied => (beam.range, beam.per_eps, f64::NEG_INFINITY, f64::INFINITY),
+            Which::Empty => (self.r_min, beam.per_empty, self.r_min, self.top),
         };
         let occupied = self.which == Which::Occupied;
         for (q, off) in out.iter_mut().zip(&OFFSETS) {
@@ -668,7 +662,7 @@ impl<'a> RowFactors<'a> {
         };
         let radial = match self.which {
             Which::Occupied => {
-                let u = (sigma - beam.range) * self.per_eps;
+                let u = (sigma - beam.range) * beam.per_eps;
                 if u.abs() >= 1.0 {
                     return 0.0;
                 }
@@ -678,7 +672,7 @@ impl<'a> RowFactors<'a> {
                 if sigma < self.r_min || sigma > self.top {
                     return 0.0;
                 }
-                let u = (sigma - self.r_min) * self.per_empty;
+                let u = (sigma - self.r_min) * beam.per_empty;
                 1.0 - u * u
             }
         };
@@ -689,7 +683,7 @@ impl<'a> RowFactors<'a> {
         if theta.abs() >= beam.half_beamwidth {
             return 0.0;
         }
-        let t = theta * self.per_theta0;
+        let t = theta * beam.per_theta0;
         let q = radial * (1.0 - t * t);
         if q > 0.0 {
             q
@@ -704,10 +698,19 @@ impl<'a> RowFactors<'a> {
 #[inline(always)]
 fn small_sight_angle(across: f64, along: f64) -> (bool, f64) {
     let x = across.abs() / along;
+    (x <= ATAN_SMALL, atan_near_zero(x))
+}
+
+/// Cephes' rational approximation of `atan(x)` for `|x| <= 0.66`, on
+/// which [`sight_angle`] reduces every argument.
+#[inline(always)]
+fn atan_near_zero(x: f64) -> f64 {
+    const P: [f64; 5] = ATAN_P;
+    const Q: [f64; 5] = ATAN_Q;
     let z = x * x;
-    let p = (((ATAN_P[0] * z + ATAN_P[1]) * z + ATAN_P[2]) * z + ATAN_P[3]) * z + ATAN_P[4];
-    let q = ((((z + ATAN_Q[0]) * z + ATAN_Q[1]) * z + ATAN_Q[2]) * z + ATAN_Q[3]) * z + ATAN_Q[4];
-    (x <= ATAN_SMALL, x * (z * p / q) + x)
+    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
+    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
+    x * (z * p / q) + x
 }
 
 /// Cephes' `atan` coefficients (see [`sight_angle`]).
@@ -735,8 +738,6 @@ const ATAN_SMALL: f64 = 0.66;
 /// without the call and its error handling (see the module docs, "Speed").
 #[inline]
 fn sight_angle(across: f64, along: f64) -> f64 {
-    const P: [f64; 5] = ATAN_P;
-    const Q: [f64; 5] = ATAN_Q;
     const MOREBITS: f64 = 6.123_233_995_736_766e-17;
     const T3P8: f64 = 2.414_213_562_373_095;
     let x = across.abs() / along;
@@ -751,10 +752,7 @@ fn sight_angle(across: f64, along: f64) -> f64 {
     } else {
         (0.0, x, 0.0)
     };
-    let z = x * x;
-    let p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
-    let q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
-    let angle = base + (x * (z * p / q) + x + extra);
+    let angle = base + (atan_near_zero(x) + extra);
     if across < 0.0 {
         -angle
     } else {
