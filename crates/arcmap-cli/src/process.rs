@@ -302,7 +302,7 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
 }
 
 /// The scenario part of the report.
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct ScenarioSummary {
     /// World name.
     pub world: String,
@@ -430,7 +430,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let mut map_frame = MAP_FRAME.to_string();
     let (prepared, params, set) = match input {
         Input::Log {
-            set,
+            mut set,
             name,
             bag_frame,
         } => {
@@ -455,9 +455,13 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
                 _ => grid_centre(&spec),
             };
             apply_flags(&mut params, &args, centre)?;
-            let prepared = process::prepare_for(&set, spec, &params, &methods)
+            // What the report needs of the echoes, before they go to the
+            // mapper: past it only BU reads them (its own copy).
+            let scenario = summary(&set);
+            let echoes = std::mem::take(&mut set.echoes);
+            let prepared = process::prepare_owned(echoes, spec, &params, &methods)
                 .with_context(|| format!("cannot process {name}"))?;
-            (prepared, params, Some((set, name)))
+            (prepared, params, Some((set, name, scenario)))
         }
         Input::Votes { votes, name } => {
             let centre = grid_centre(&votes.spec());
@@ -506,19 +510,26 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     for &m in &methods {
         outcomes.push(process::run(m, &prepared, &params).with_context(|| format!("{m} failed"))?);
     }
+    // Past the methods only the grid and the arc map are read: the arcs,
+    // BU's echoes, TBF's readings and DM's sub-maps go before the pictures
+    // are drawn (at 10^6 echoes the pictures are the run's peak).
+    let arc_count = prepared.arcs.len();
+    let Prepared {
+        spec: grid, votes, ..
+    } = prepared;
 
     // A log without a world (an imported bag) has nothing to score against:
     // no measures and no overlays, rather than 0 % of nothing.
     let world = set
         .as_ref()
-        .map(|(s, _)| &s.scenario.world)
+        .map(|(s, _, _)| &s.scenario.world)
         .filter(|w| has_truth(w));
     // The report (its scoring) and the pictures are independent: computed
     // side by side, the pictures on all threads, and written in order after.
-    let truth = world.map(|w| w.truth_raster(&prepared.spec));
+    let truth = world.map(|w| w.truth_raster(&grid));
     let poses: Vec<Point2> = set
         .as_ref()
-        .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
+        .map(|(s, _, _)| s.scenario.poses.iter().map(|p| p.position).collect())
         .unwrap_or_default();
     let mut pictures = vec![
         ("votes.png".to_string(), Picture::Votes),
@@ -535,22 +546,22 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             schema_version: REPORT_SCHEMA_VERSION,
             arcmap_version: arcmap_core::VERSION,
             input_kind,
-            input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
+            input: set.as_ref().map(|(_, n, _)| n.clone()).unwrap_or_else(|| {
                 args.votes
                     .as_ref()
                     .map(|p| p.display().to_string())
                     .unwrap_or_default()
             }),
-            scenario: set.as_ref().map(|(s, _)| summary(s)),
-            grid: prepared.spec,
+            scenario: set.as_ref().map(|(_, _, summary)| summary.clone()),
+            grid,
             arcs: set.as_ref().map(|_| {
                 serde_json::json!({
                     "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
                     "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
-                    "count": prepared.arcs.len(),
+                    "count": arc_count,
                 })
             }),
-            max_votes: prepared.votes.votes().iter().copied().max().unwrap_or(0),
+            max_votes: votes.votes().iter().copied().max().unwrap_or(0),
             methods: outcomes
                 .iter()
                 .map(|o| method_report(o, &params, world))
@@ -562,7 +573,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             use rayon::prelude::*;
             pictures
                 .par_iter()
-                .map(|(_, p)| p.encode(&prepared.votes, truth.as_deref(), &poses))
+                .map(|(_, p)| p.encode(&votes, truth.as_deref(), &poses))
                 .collect::<Vec<_>>()
         },
     );
@@ -582,7 +593,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         None => None,
     };
     let bag = match &args.mcap {
-        Some(file) => Some((file, maps_bag(&prepared.votes, &outcomes, &map_frame)?)),
+        Some(file) => Some((file, maps_bag(&votes, &outcomes, &map_frame)?)),
         None => None,
     };
     out.commit(&json)?;

@@ -91,6 +91,7 @@ use crate::scenario::{EchoSet, PlannerKind, Scenario};
 use crate::tbf;
 use crate::votes::{ArcMapError, VoteGrid};
 use crate::vt;
+use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 /// Which of the thesis's set-ups a scenario is, for its default settings.
@@ -381,32 +382,55 @@ pub fn prepare_for(
     params: &Params,
     methods: &[Method],
 ) -> Result<Prepared, ProcessError> {
+    prepare_echoes(Cow::Borrowed(&set.echoes), spec, params, methods)
+}
+
+/// [`prepare_for`], taking the echoes, for a caller that needs them no
+/// more (`arcmap process`): they become [`Prepared::echoes`] when BU is
+/// among `methods`, and are freed as soon as they are drawn otherwise, so
+/// that they are held once, not twice (a million echoes take 110 MB).
+pub fn prepare_owned(
+    echoes: Vec<Echo>,
+    spec: GridSpec,
+    params: &Params,
+    methods: &[Method],
+) -> Result<Prepared, ProcessError> {
+    prepare_echoes(Cow::Owned(echoes), spec, params, methods)
+}
+
+fn prepare_echoes(
+    echoes: Cow<'_, [Echo]>,
+    spec: GridSpec,
+    params: &Params,
+    methods: &[Method],
+) -> Result<Prepared, ProcessError> {
     check_budget(&spec, params, MemoryBudget::current())?;
     let wants = |m: Method| methods.contains(&m);
-    let echoes = &set.echoes;
     // DM's four direction groups only when DM will read them.
     let mut drawn = params.clone();
     if !wants(Method::Dm) && matches!(params.dm.layout, DmLayout::Groups | DmLayout::AutoGroups) {
         drawn.dm.layout = DmLayout::Single(Doi::Cols);
     }
     let mut mapper = Mapper::for_prepare(spec, drawn, wants(Method::Tbf))?;
-    if let Err(error) = mapper.add_batch(echoes) {
+    if let Err(error) = mapper.add_batch(&echoes) {
         // The first invalid echo is named as a check of every echo names it;
         // a valid echo without an arc gives the mapper's error.
-        validate_echoes(echoes)?;
+        validate_echoes(&echoes)?;
         return Err(error.into());
     }
+    // Before the mapper's arrays are turned into the prepared ones.
+    let echoes = if wants(Method::Bu) {
+        echoes.into_owned()
+    } else {
+        Vec::new()
+    };
     let (votes, sub_maps, arcs, readings) = mapper.into_prepared(wants(Method::Dm))?;
     Ok(Prepared {
         spec,
         votes,
         sub_maps,
         arcs,
-        echoes: if wants(Method::Bu) {
-            echoes.clone()
-        } else {
-            Vec::new()
-        },
+        echoes,
         readings,
         has_echoes: true,
         methods: methods.to_vec(),
@@ -720,6 +744,43 @@ mod tests {
             assert!(vt.sub_maps.grids.is_empty() && vt.echoes.is_empty());
             assert!(vt.readings.is_empty());
         }
+    }
+
+    #[test]
+    fn owned_echoes_prepare_as_borrowed_ones_and_are_kept_only_for_bu() {
+        let set = square_room();
+        let spec = spec_of(&set);
+        let params = Params::for_scenario(&set.scenario);
+        for methods in [&Method::ALL[..], &[Method::Vt, Method::Dm], &[Method::Bu]] {
+            let borrowed = prepare_for(&set, spec, &params, methods).unwrap();
+            let owned = prepare_owned(set.echoes.clone(), spec, &params, methods).unwrap();
+            assert_eq!(owned.votes, borrowed.votes);
+            assert_eq!(owned.sub_maps, borrowed.sub_maps);
+            assert_eq!(owned.arcs, borrowed.arcs);
+            assert_eq!(owned.readings, borrowed.readings);
+            // BU's echoes are the caller's, moved; no copy otherwise.
+            let want = if methods.contains(&Method::Bu) {
+                &set.echoes[..]
+            } else {
+                &[]
+            };
+            assert_eq!(owned.echoes, want, "{methods:?}");
+            assert_eq!(borrowed.echoes, want, "{methods:?}");
+            for &m in methods {
+                assert_eq!(
+                    run(m, &owned, &params).unwrap().map,
+                    run(m, &borrowed, &params).unwrap().map,
+                    "{m}"
+                );
+            }
+        }
+        // A bad echo is named the same way.
+        let mut bad = set.echoes.clone();
+        bad[3].path_length = -1.0;
+        assert!(matches!(
+            prepare_owned(bad, spec, &params, &Method::ALL),
+            Err(ProcessError::InvalidEcho { index: 3, .. })
+        ));
     }
 
     #[test]
