@@ -60,8 +60,15 @@
 //! boxes overlap (padded by the range tolerance) and the baseline passes.
 //! Confirmations are looked up among the readings whose boxes meet the
 //! bucket of the hypothesis (buckets of half the mean box extent), and
-//! counting stops at the threshold. Both grids have at most 16 buckets a
-//! reading. Where the same places are measured again and again, most of
+//! counting stops at the threshold. Each entry of that grid carries its
+//! reading's sensor and band of distances in `f32`, rounded outwards (16
+//! bytes beside the index), so that an entry is ruled out without reading
+//! the reading: on the 1.05 M-echo floor of `benches/scale.rs` 691 M
+//! entries are read and 14 M (2 %) pass that test, where before each of the
+//! 691 M read its reading for a box test that half passed (TBF's method
+//! time there 4.2-5.3 s before, 3.6-4.2 s after, side by side; one
+//! thread, 8.0-9.0 s and 6.5-8.0 s). The memory is 66 MB more there. Both
+//! grids have at most 16 buckets a reading. Where the same places are measured again and again, most of
 //! the readings whose boxes overlap come from sensors too far apart to
 //! pair (on a 50 m floor at 1 M echoes, 4 % of them passed): looking them
 //! up by box instead took TBF 11.6 s there, by sensor 5.2 s. The work is
@@ -336,8 +343,83 @@ impl Buckets {
 
     /// The readings listed in bucket `(x, y)`.
     fn at(&self, x: usize, y: usize) -> &[u32] {
+        &self.items[self.span(x, y)]
+    }
+
+    /// Where bucket `(x, y)`'s readings are in `items`.
+    fn span(&self, x: usize, y: usize) -> std::ops::Range<usize> {
         let k = y * self.nx + x;
-        &self.items[self.start[k] as usize..self.start[k + 1] as usize]
+        self.start[k] as usize..self.start[k + 1] as usize
+    }
+}
+
+/// A reading as a confirmation looks at it first, in a bucket beside its
+/// index: its sensor and the distances from it a confirmed point can lie
+/// at, in `f32` rounded outwards, so that the test reads 16 bytes in
+/// bucket order instead of the reading (a cache miss: on the 1.05 M-echo
+/// floor 691 M entries were read for 362 M that passed the box test).
+#[derive(Debug, Clone, Copy)]
+struct Ring {
+    x: f32,
+    y: f32,
+    lo: f32,
+    hi: f32,
+}
+
+impl Ring {
+    /// A ring every point passes.
+    const ANY: Ring = Ring {
+        x: 0.0,
+        y: 0.0,
+        lo: 0.0,
+        hi: f32::INFINITY,
+    };
+
+    /// The ring of `c` for the tolerance `tol`: a point whose distance from
+    /// the sensor is within `tol` of the range, as the confirmation
+    /// computes it, is at a distance in `[lo, hi]` from the rounded
+    /// sensor. The slack is the sensor's rounding (an upper bound of the
+    /// distance it moved) and a billionth of the magnitudes, far above
+    /// the rounding of either distance.
+    fn of(c: &Indexed, tol: f64) -> Ring {
+        let (s, range) = (c.reading.sensor, c.reading.range);
+        let (x, y) = (s.x as f32, s.y as f32);
+        if !(x.is_finite() && y.is_finite()) {
+            return Ring::ANY;
+        }
+        let moved = (f64::from(x) - s.x).abs() + (f64::from(y) - s.y).abs();
+        let slack = moved + 1e-9 * (1.0 + range + s.x.abs() + s.y.abs());
+        let down = |v: f64| {
+            let f = v as f32;
+            if f64::from(f) > v {
+                f.next_down()
+            } else {
+                f
+            }
+        };
+        let up = |v: f64| {
+            let f = v as f32;
+            if f64::from(f) < v {
+                f.next_up()
+            } else {
+                f
+            }
+        };
+        Ring {
+            x,
+            y,
+            lo: down((range - tol - slack).max(0.0)),
+            hi: up(range + tol + slack),
+        }
+    }
+
+    /// False only for a point the confirmation's distance test rejects.
+    #[inline]
+    fn may_hold(&self, p: &Point2) -> bool {
+        let (dx, dy) = (p.x - f64::from(self.x), p.y - f64::from(self.y));
+        let d2 = dx * dx + dy * dy;
+        let (lo, hi) = (f64::from(self.lo), f64::from(self.hi));
+        d2 >= lo * lo && d2 <= hi * hi
     }
 }
 
@@ -362,6 +444,17 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     let Some(buckets) = Buckets::build(&boxes, extent / count as f64 / 2.0) else {
         return Vec::new();
     };
+    // Beside each entry, what rules most of them out without reading the
+    // reading (half of them pass the box test, a few the ring).
+    let rings: Vec<Ring> = buckets
+        .items
+        .par_iter()
+        .map(|&k| {
+            indexed[k as usize]
+                .as_ref()
+                .map_or(Ring::ANY, |c| Ring::of(c, tol))
+        })
+        .collect();
     // Partners are looked up by sensor position: all of them are within
     // `max_baseline`, and where the same places are measured again and
     // again most readings whose boxes overlap are from sensors farther
@@ -388,9 +481,10 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
         let x = buckets.cell(p.x, buckets.origin.x, buckets.nx);
         let y = buckets.cell(p.y, buckets.origin.y, buckets.ny);
         let mut count = 0;
-        for &k in buckets.at(x, y) {
+        let at = buckets.span(x, y);
+        for (&k, ring) in buckets.items[at.clone()].iter().zip(&rings[at]) {
             let k = k as usize;
-            if k == i || k == j {
+            if k == i || k == j || !ring.may_hold(p) {
                 continue;
             }
             let Some(c) = &indexed[k] else { continue };
@@ -571,6 +665,48 @@ mod tests {
             .collect();
         bits.sort_unstable();
         bits
+    }
+
+    #[test]
+    fn a_ring_rules_out_only_points_the_distance_test_rejects() {
+        // Sensors near and far from the origin (their f32 rounding from
+        // micrometres to millimetres), points near both edges of the band.
+        let mut rng = crate::test_rng::Lcg(41);
+        let tol = DEFAULT_RANGE_TOLERANCE;
+        let (mut inside, mut ruled_out) = (0, 0);
+        for k in 0..4000 {
+            let far = [1.0, 1e3, 1e5][k % 3];
+            let sensor = Point2::new(far * (rng.unit() - 0.5), far * (rng.unit() - 0.5));
+            let r = Reading {
+                sensor,
+                bearing: rng.unit() * 6.0,
+                half_beamwidth: 0.2,
+                range: 0.1 + 5.0 * rng.unit(),
+            };
+            let c = index_reading(&r, tol).unwrap();
+            let ring = Ring::of(&c, tol);
+            for _ in 0..50 {
+                let a = rng.unit() * std::f64::consts::TAU;
+                // Within a micrometre of either edge, or anywhere nearby.
+                let edge = if rng.unit() < 0.5 { tol } else { -tol };
+                let d = match k % 2 {
+                    0 => r.range + edge + 1e-6 * (rng.unit() - 0.5),
+                    _ => r.range + 4.0 * tol * (rng.unit() - 0.5),
+                };
+                let p = sensor + Vector2::new(a.cos(), a.sin()) * d;
+                let accepted = ((p - r.sensor).norm() - r.range).abs() <= tol;
+                inside += usize::from(accepted);
+                if !ring.may_hold(&p) {
+                    assert!(!accepted, "reading {k}: {p:?} ruled out, at {d} m");
+                    ruled_out += 1;
+                }
+            }
+        }
+        // Both kinds were met: the ring does rule points out.
+        assert!(
+            inside > 50_000 && ruled_out > 30_000,
+            "{inside} {ruled_out}"
+        );
     }
 
     #[test]
