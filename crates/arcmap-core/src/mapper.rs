@@ -1151,7 +1151,13 @@ impl Mapper {
                 self.add_beams(&beams);
             }
         }
-        self.arcs.extend(arcs);
+        if self.arcs.is_empty() {
+            // The first batch's arcs are moved, not copied (50 MB at 10^6
+            // echoes, a twentieth of `process::prepare`).
+            self.arcs = arcs;
+        } else {
+            self.arcs.extend(arcs);
+        }
         if let Some(readings) = &mut self.readings {
             // Every echo with an arc has a reading (the same checks).
             readings.par_extend(echoes.par_iter().map(tbf::Reading::of_checked));
