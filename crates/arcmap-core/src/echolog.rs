@@ -442,9 +442,11 @@ struct ReadState {
     echoes: Vec<Echo>,
     /// Echo messages read but not handed to a decoder yet (see
     /// [`read_echo_set`]).
-    undecoded: Vec<std::borrow::Cow<'static, [u8]>>,
+    undecoded: MessageBlock,
     /// Echo messages handed to decoders so far.
     handed: usize,
+    /// Blocks handed to the pool and not decoded yet.
+    in_flight: std::sync::Arc<std::sync::atomic::AtomicUsize>,
     /// Past the data section's end: the summary repeats schemas and
     /// channels, and holds no messages.
     in_summary: bool,
@@ -453,6 +455,46 @@ struct ReadState {
 /// Echo messages decoded together: large enough for two to many threads,
 /// small enough to hold little (some 1.6 MB of JSON).
 const DECODE_BLOCK: usize = 4096;
+
+/// Messages end to end in one buffer: one copy each from the file's
+/// buffer, no allocation per message (a million of them, freed on another
+/// thread, were a tenth of the reading thread's time).
+#[derive(Debug, Default)]
+struct MessageBlock {
+    bytes: Vec<u8>,
+    /// Where each message ends in `bytes`.
+    ends: Vec<usize>,
+}
+
+impl MessageBlock {
+    fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    fn push(&mut self, message: &[u8]) {
+        self.bytes.extend_from_slice(message);
+        self.ends.push(self.bytes.len());
+    }
+
+    /// The messages in order.
+    fn iter(&self) -> impl Iterator<Item = &[u8]> {
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
+        starts.zip(&self.ends).map(|(a, &b)| &self.bytes[a..b])
+    }
+
+    /// The block, leaving an empty one with room for as many bytes.
+    fn take(&mut self) -> MessageBlock {
+        let room = MessageBlock {
+            bytes: Vec::with_capacity(self.bytes.len()),
+            ends: Vec::with_capacity(self.ends.len()),
+        };
+        std::mem::replace(self, room)
+    }
+}
 
 /// One echo message: decoded and checked; `index` is its place in the log.
 fn decode_echo(index: usize, data: &[u8]) -> Result<Echo, EchoLogError> {
@@ -660,7 +702,8 @@ impl ReadState {
         if self.undecoded.is_empty() {
             return;
         }
-        let block = std::mem::take(&mut self.undecoded);
+        use std::sync::atomic::Ordering::{AcqRel, Acquire};
+        let block = self.undecoded.take();
         let base = self.handed;
         self.handed += block.len();
         let decode = move || {
@@ -674,10 +717,18 @@ impl ReadState {
                 .unwrap_or_else(std::sync::PoisonError::into_inner);
             blocks.push((base, echoes));
         };
-        if rayon::current_num_threads() > 1 {
-            scope.spawn(move |_| decode());
+        // Reading outpaces decoding: past two blocks a thread in flight,
+        // the reading thread decodes this one itself, so that the blocks
+        // held stay few (a pool of one thread decodes them all so).
+        let threads = rayon::current_num_threads();
+        if threads > 1 && self.in_flight.load(Acquire) < 2 * threads {
+            self.in_flight.fetch_add(1, AcqRel);
+            let in_flight = std::sync::Arc::clone(&self.in_flight);
+            scope.spawn(move |_| {
+                decode();
+                in_flight.fetch_sub(1, AcqRel);
+            });
         } else {
-            // A pool of one thread: no decoding beside the reading.
             decode();
         }
     }
@@ -686,7 +737,7 @@ impl ReadState {
     /// it is full.
     fn on_record<'s>(
         &mut self,
-        record: mcap::records::Record<'static>,
+        record: mcap::records::Record<'_>,
         scope: &rayon::Scope<'s>,
         decoded: &'s DecodedBlocks,
     ) -> Result<(), EchoLogError> {
@@ -697,7 +748,7 @@ impl ReadState {
         result
     }
 
-    fn on_structure(&mut self, record: mcap::records::Record<'static>) -> Result<(), EchoLogError> {
+    fn on_structure(&mut self, record: mcap::records::Record<'_>) -> Result<(), EchoLogError> {
         use mcap::records::Record;
         match record {
             Record::Metadata(m) if m.name == SCENARIO_METADATA => {
@@ -756,7 +807,7 @@ impl ReadState {
                     )));
                 }
                 if Some(header.channel_id) == self.echo_channel {
-                    self.undecoded.push(data);
+                    self.undecoded.push(&data);
                 }
             }
             _ => {}
@@ -887,8 +938,9 @@ fn mcap_read_error(e: mcap::McapError, head: &[u8], total: u64) -> EchoLogError 
 /// that fails [`Echo::validate`] (naming its index).
 ///
 /// The echo messages are decoded by blocks of 4,096 on the
-/// pool's threads while the reading goes on (with a pool of one thread, by
-/// the reading thread, a block at a time). Errors are those of a reader that decodes each message on
+/// pool's threads while the reading goes on (with a pool of one thread, or
+/// when two blocks a thread wait already, by the reading thread, a block
+/// at a time). Errors are those of a reader that decodes each message on
 /// arrival: the first invalid message in log order, else the first damage
 /// of the file.
 pub fn read_echo_set<R: Read>(r: R) -> Result<EchoSet, EchoLogError> {
@@ -948,7 +1000,7 @@ pub fn read_mcap_records<R: Read, E>(
     mut r: R,
     strict_end: bool,
     decompress: Option<Decompress>,
-    mut each: impl FnMut(mcap::records::Record<'static>) -> Result<(), E>,
+    mut each: impl FnMut(mcap::records::Record<'_>) -> Result<(), E>,
     error: impl Fn(mcap::McapError, &ReadSoFar) -> E,
 ) -> Result<(), E> {
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -1009,6 +1061,9 @@ const USED_OPCODES: [u8; 6] = [
 /// or an error.
 pub type Decompress = fn(&str, &[u8], usize) -> Result<Vec<u8>, mcap::McapError>;
 
+/// A record parsed from a file's buffer (or a chunk's), borrowing it.
+type ParsedRecord<'r> = Result<mcap::records::Record<'r>, mcap::McapError>;
+
 /// Calls `each` with the record `opcode`/`data` of a [`mcap::sans_io::LinearReader`]
 /// with [`emit_chunks`](mcap::sans_io::LinearReaderOptions::with_emit_chunks)
 /// on (for a chunk, its records one by one), or with the error that stops
@@ -1031,12 +1086,12 @@ fn for_each_record<E>(
     opcode: u8,
     data: &[u8],
     decompress: Option<Decompress>,
-    each: &mut dyn FnMut(Result<mcap::records::Record<'static>, mcap::McapError>) -> Result<(), E>,
+    each: &mut dyn FnMut(ParsedRecord<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
-    use mcap::records::{op, Record};
+    use mcap::records::op;
     if opcode != op::CHUNK {
         if USED_OPCODES.contains(&opcode) {
-            return each(mcap::parse_record(opcode, data).map(Record::into_owned));
+            return each(mcap::parse_record(opcode, data));
         }
         return Ok(());
     }
@@ -1051,7 +1106,7 @@ fn for_each_record<E>(
             Err(e) => return each(Err(e)),
         };
         if USED_OPCODES.contains(&opcode) && opcode != op::CHUNK {
-            each(mcap::parse_record(opcode, body).map(Record::into_owned))?;
+            each(mcap::parse_record(opcode, body))?;
         }
         rest = after;
     }
@@ -1592,6 +1647,50 @@ mod tests {
             let clean = log(&many);
             let e = read(&clean[..clean.len() * 2 / 3]).unwrap_err();
             assert!(!matches!(e, EchoLogError::InvalidEcho { .. }), "{e}");
+        }
+    }
+
+    #[test]
+    fn many_blocks_in_flight_or_decoded_by_the_reader_keep_log_order() {
+        // Twelve blocks: more than the pool is handed at once, so the
+        // reading thread decodes some itself.
+        let set = sample_set();
+        let one = messages_of(&set);
+        let n = 12 * DECODE_BLOCK + 5;
+        let mut msgs: Vec<Vec<u8>> = one.iter().cycle().take(n).cloned().collect();
+        // Each echo told apart by its time.
+        for (k, m) in msgs.iter_mut().enumerate() {
+            let mut v: serde_json::Value = serde_json::from_slice(m).unwrap();
+            v["time"] = serde_json::json!(k as f64 * 0.5);
+            *m = serde_json::to_vec(&v).unwrap();
+        }
+        let log = |msgs: &[Vec<u8>]| {
+            handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
+        };
+        let clean = log(&msgs);
+        let mut spoilt = msgs.clone();
+        for k in [10 * DECODE_BLOCK + 1, 9 * DECODE_BLOCK + 2] {
+            let mut v: serde_json::Value = serde_json::from_slice(&spoilt[k]).unwrap();
+            v["path_length"] = serde_json::json!(-0.5);
+            spoilt[k] = serde_json::to_vec(&v).unwrap();
+        }
+        let spoilt = log(&spoilt);
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let read = pool.install(|| read_echo_set(&clean[..])).unwrap();
+            assert_eq!(read.echoes.len(), n);
+            for (k, e) in read.echoes.iter().enumerate() {
+                assert_eq!(e.time, k as f64 * 0.5, "{threads} threads, echo {k}");
+            }
+            match pool.install(|| read_echo_set(&spoilt[..])) {
+                Err(EchoLogError::InvalidEcho { index, .. }) => {
+                    assert_eq!(index, 9 * DECODE_BLOCK + 2, "{threads} threads")
+                }
+                other => panic!("{other:?}"),
+            }
         }
     }
 
