@@ -503,10 +503,18 @@ fn row_factors(
     let row = RowFactors::new(beam, spec, params, which, dy);
     let mut factors = [0.0f64; SPAN];
     for &(x0, x1) in &spans[..n] {
+        let (x0, x1) = (x0.max(x_lo), x1.min(x_hi));
+        // Ending a cell or more before it starts, the span has no column
+        // whatever the rounding of the two below (their values differ by
+        // more than one): the narrow cone leaves one of the annulus's two
+        // spans so on most rows, and its columns cost two divisions.
+        if x1 < x0 - res {
+            continue;
+        }
         // raster's `floor` without a libm call (4 % of BU's time); it
         // saturates far beyond the grid, which the clamps absorb.
-        let c0 = (-(floor_i64(-to_col(x0.max(x_lo))) as f64)).max(min_col);
-        let c1 = (floor_i64(to_col(x1.min(x_hi))) as f64).min(max_col);
+        let c0 = (-(floor_i64(-to_col(x0)) as f64)).max(min_col);
+        let c1 = (floor_i64(to_col(x1)) as f64).min(max_col);
         if c1 < c0 {
             continue;
         }
