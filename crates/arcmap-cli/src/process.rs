@@ -456,7 +456,7 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             };
             apply_flags(&mut params, &args, centre)?;
             // What the report needs of the echoes, before they go to the
-            // mapper: past it only BU reads them (its own copy).
+            // mapper: past it only BU reads them (moved into `prepared`).
             let scenario = summary(&set);
             let echoes = std::mem::take(&mut set.echoes);
             let prepared = process::prepare_owned(echoes, spec, &params, &methods)

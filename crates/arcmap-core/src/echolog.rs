@@ -456,6 +456,10 @@ struct ReadState {
 /// small enough to hold little (some 1.6 MB of JSON).
 const DECODE_BLOCK: usize = 4096;
 
+/// Most bytes a new [`MessageBlock`] reserves: twice a block of the
+/// echo messages arcmap writes.
+const BLOCK_ROOM: usize = 4 << 20;
+
 /// Messages end to end in one buffer: one copy each from the file's
 /// buffer, no allocation per message (a million of them, freed on another
 /// thread, were a tenth of the reading thread's time).
@@ -486,10 +490,11 @@ impl MessageBlock {
         starts.zip(&self.ends).map(|(a, &b)| &self.bytes[a..b])
     }
 
-    /// The block, leaving an empty one with room for as many bytes.
+    /// The block, leaving an empty one with room for as many bytes (up to
+    /// [`BLOCK_ROOM`]: one huge message must not make every block huge).
     fn take(&mut self) -> MessageBlock {
         let room = MessageBlock {
-            bytes: Vec::with_capacity(self.bytes.len()),
+            bytes: Vec::with_capacity(self.bytes.len().min(BLOCK_ROOM)),
             ends: Vec::with_capacity(self.ends.len()),
         };
         std::mem::replace(self, room)
