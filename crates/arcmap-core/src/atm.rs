@@ -391,13 +391,18 @@ impl StandIn {
 }
 
 /// `v` as the nearest `f32` at or above it.
-fn f32_up(v: f64) -> f32 {
+pub(crate) fn f32_up(v: f64) -> f32 {
     let f = v as f32;
     if (f as f64) < v {
         f.next_up()
     } else {
         f
     }
+}
+
+/// `v` as the nearest `f32` at or below it.
+pub(crate) fn f32_down(v: f64) -> f32 {
+    -f32_up(-v)
 }
 
 fn prepare(arc: &Arc) -> Option<Prepared> {
@@ -961,13 +966,12 @@ struct Entry {
 
 impl Entry {
     fn new(index: u32, p: &Prepared) -> Entry {
-        let down = |v: f64| -f32_up(-v);
         Entry {
             centre: p.circle.centre,
             radius: p.circle.radius,
             bounds: [
-                down(p.min.x),
-                down(p.min.y),
+                f32_down(p.min.x),
+                f32_down(p.min.y),
                 f32_up(p.max.x),
                 f32_up(p.max.y),
             ],

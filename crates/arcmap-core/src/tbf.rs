@@ -67,13 +67,14 @@
 //! entries are read and 14 M (2 %) pass that test, where before each of the
 //! 691 M read its reading for a box test that half passed (TBF's method
 //! time there 4.2-5.3 s before, 3.6-4.2 s after, side by side; one
-//! thread, 8.0-9.0 s and 6.5-8.0 s). The memory is 66 MB more there. Both
-//! grids have at most 16 buckets a reading. Where the same places are measured again and again, most of
-//! the readings whose boxes overlap come from sensors too far apart to
-//! pair (on a 50 m floor at 1 M echoes, 4 % of them passed): looking them
-//! up by box instead took TBF 11.6 s there, by sensor 5.2 s. The work is
-//! linear in the readings for a bounded density of readings per area;
-//! beyond that, [`TbfParams::max_partners`] caps the partners of each
+//! thread, 8.0-9.0 s and 6.5-8.0 s). The memory is 66 MB more there.
+//! Both grids have at most 16 buckets a reading. Where the same places are
+//! measured again and again, most of the readings whose boxes overlap come
+//! from sensors too far apart to pair (on a 50 m floor at 1 M echoes, 4 %
+//! of them passed): looking them up by box instead took TBF 11.6 s there,
+//! by sensor 5.2 s. The work is linear in the readings for a bounded
+//! density of readings per area; beyond that, [`TbfParams::max_partners`]
+//! caps the partners of each
 //! reading (an even subsample in input order), so that the pairs stay
 //! linear in the readings. Pairs are formed in parallel over the first
 //! reading and collected in reading order, so the points do not depend on
@@ -96,6 +97,7 @@
 //! assert!(points.iter().all(|p| (p - post).norm() < 1e-9));
 //! ```
 
+use crate::atm::{f32_down, f32_up};
 use crate::echo::{Echo, EchoError};
 use crate::geometry::{Point2, Vector2};
 use crate::grid::GridSpec;
@@ -389,27 +391,11 @@ impl Ring {
         }
         let moved = (f64::from(x) - s.x).abs() + (f64::from(y) - s.y).abs();
         let slack = moved + 1e-9 * (1.0 + range + s.x.abs() + s.y.abs());
-        let down = |v: f64| {
-            let f = v as f32;
-            if f64::from(f) > v {
-                f.next_down()
-            } else {
-                f
-            }
-        };
-        let up = |v: f64| {
-            let f = v as f32;
-            if f64::from(f) < v {
-                f.next_up()
-            } else {
-                f
-            }
-        };
         Ring {
             x,
             y,
-            lo: down((range - tol - slack).max(0.0)),
-            hi: up(range + tol + slack),
+            lo: f32_down((range - tol - slack).max(0.0)),
+            hi: f32_up(range + tol + slack),
         }
     }
 
