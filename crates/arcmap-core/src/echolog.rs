@@ -1615,6 +1615,18 @@ mod tests {
     /// Several blocks of messages, decoded while the reading goes on: the
     /// first invalid message in log order is the error, whichever block a
     /// decoder finished first, and it wins over damage further on.
+    /// `msg` (an echo message's JSON) with `key` set to `value`.
+    fn set_field(msg: &mut Vec<u8>, key: &str, value: serde_json::Value) {
+        let mut v: serde_json::Value = serde_json::from_slice(msg).unwrap();
+        v[key] = value;
+        *msg = serde_json::to_vec(&v).unwrap();
+    }
+
+    /// A log of `set`'s scenario holding the echo messages `msgs`.
+    fn log_of(set: &EchoSet, msgs: &[Vec<u8>]) -> Vec<u8> {
+        handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
+    }
+
     #[test]
     fn the_first_invalid_echo_in_log_order_wins_across_blocks() {
         let set = sample_set();
@@ -1622,13 +1634,9 @@ mod tests {
         let n = 3 * DECODE_BLOCK + 100;
         let many: Vec<Vec<u8>> = one.iter().cycle().take(n).cloned().collect();
         let spoil = |msgs: &mut Vec<Vec<u8>>, k: usize| {
-            let mut v: serde_json::Value = serde_json::from_slice(&msgs[k]).unwrap();
-            v["path_length"] = serde_json::json!(-0.5);
-            msgs[k] = serde_json::to_vec(&v).unwrap();
+            set_field(&mut msgs[k], "path_length", serde_json::json!(-0.5))
         };
-        let log = |msgs: &[Vec<u8>]| {
-            handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
-        };
+        let log = |msgs: &[Vec<u8>]| log_of(&set, msgs);
         let bad_at = |r: Result<EchoSet, EchoLogError>| match r {
             Err(EchoLogError::InvalidEcho { index, .. }) => Some(index),
             _ => None,
@@ -1665,21 +1673,14 @@ mod tests {
         let mut msgs: Vec<Vec<u8>> = one.iter().cycle().take(n).cloned().collect();
         // Each echo told apart by its time.
         for (k, m) in msgs.iter_mut().enumerate() {
-            let mut v: serde_json::Value = serde_json::from_slice(m).unwrap();
-            v["time"] = serde_json::json!(k as f64 * 0.5);
-            *m = serde_json::to_vec(&v).unwrap();
+            set_field(m, "time", serde_json::json!(k as f64 * 0.5));
         }
-        let log = |msgs: &[Vec<u8>]| {
-            handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
-        };
-        let clean = log(&msgs);
+        let clean = log_of(&set, &msgs);
         let mut spoilt = msgs.clone();
         for k in [10 * DECODE_BLOCK + 1, 9 * DECODE_BLOCK + 2] {
-            let mut v: serde_json::Value = serde_json::from_slice(&spoilt[k]).unwrap();
-            v["path_length"] = serde_json::json!(-0.5);
-            spoilt[k] = serde_json::to_vec(&v).unwrap();
+            set_field(&mut spoilt[k], "path_length", serde_json::json!(-0.5));
         }
-        let spoilt = log(&spoilt);
+        let spoilt = log_of(&set, &spoilt);
         for threads in [1, 2, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
