@@ -302,7 +302,7 @@ pub fn method_params_json(method: Method, params: &Params) -> serde_json::Value 
 }
 
 /// The scenario part of the report.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Serialize)]
 pub struct ScenarioSummary {
     /// World name.
     pub world: String,
@@ -517,19 +517,23 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
     let Prepared {
         spec: grid, votes, ..
     } = prepared;
+    let (set, scenario) = match set {
+        Some((set, name, summary)) => (Some((set, name)), Some(summary)),
+        None => (None, None),
+    };
 
     // A log without a world (an imported bag) has nothing to score against:
     // no measures and no overlays, rather than 0 % of nothing.
     let world = set
         .as_ref()
-        .map(|(s, _, _)| &s.scenario.world)
+        .map(|(s, _)| &s.scenario.world)
         .filter(|w| has_truth(w));
     // The report (its scoring) and the pictures are independent: computed
     // side by side, the pictures on all threads, and written in order after.
     let truth = world.map(|w| w.truth_raster(&grid));
     let poses: Vec<Point2> = set
         .as_ref()
-        .map(|(s, _, _)| s.scenario.poses.iter().map(|p| p.position).collect())
+        .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
         .unwrap_or_default();
     let mut pictures = vec![
         ("votes.png".to_string(), Picture::Votes),
@@ -546,13 +550,13 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             schema_version: REPORT_SCHEMA_VERSION,
             arcmap_version: arcmap_core::VERSION,
             input_kind,
-            input: set.as_ref().map(|(_, n, _)| n.clone()).unwrap_or_else(|| {
+            input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
                 args.votes
                     .as_ref()
                     .map(|p| p.display().to_string())
                     .unwrap_or_default()
             }),
-            scenario: set.as_ref().map(|(_, _, summary)| summary.clone()),
+            scenario,
             grid,
             arcs: set.as_ref().map(|_| {
                 serde_json::json!({
