@@ -634,6 +634,18 @@ fn locate(a: &Prepared, b: &Prepared, mut x: Point2) -> Option<(Point2, Vector2,
 /// refinements of a crossing differ (about `1e-12`).
 const CLEAR_SPAN: f64 = 1e-7;
 
+/// Whether the crossing near `p` of `a` and `b` is clearly not kept: found
+/// by [`locate`] in the plane, and there clearly below the angle or outside
+/// a span. `false` where `locate` finds nothing (the refinement decides).
+#[inline]
+fn clearly_dropped(a: &Prepared, b: &Prepared, p: Point2, th: &Threshold) -> bool {
+    let Some((x, u, v)) = locate(a, b, p) else {
+        return false;
+    };
+    let out = |q: &Prepared| in_span_within(&q.arc, parameter_of(q, &x), CLEAR_SPAN).is_none();
+    th.clearly_below(&u, &v) || out(a) || out(b)
+}
+
 /// Span margin of the prefilter for arcs that are not exact circles,
 /// radians: far more than a stand-in circle's crossing can move.
 const SPAN_MARGIN: f64 = 0.1;
@@ -848,13 +860,8 @@ fn crossings_with(
             }
             (parameter_of(a, p), parameter_of(b, p))
         } else {
-            if let Some((x, u, v)) = screen.then(|| locate(a, b, *p)).flatten() {
-                if th.clearly_below(&u, &v)
-                    || in_span_within(&a.arc, parameter_of(a, &x), CLEAR_SPAN).is_none()
-                    || in_span_within(&b.arc, parameter_of(b, &x), CLEAR_SPAN).is_none()
-                {
-                    continue;
-                }
+            if screen && clearly_dropped(a, b, *p, th) {
+                continue;
             }
             match refine(a, b, parameter_of(a, p), parameter_of(b, p)) {
                 Some((t1, t2, u, v)) if th.transversal(&u, &v) => (t1, t2),
@@ -1929,12 +1936,7 @@ mod tests {
                     );
                     let (pts, n) = crate::geometry::circle_intersections(c.0, c.1, r.0, r.1);
                     for p in &pts[..n] {
-                        if let Some((x, u, v)) = locate(a, b, *p) {
-                            let out = |q: &Prepared| {
-                                in_span_within(&q.arc, parameter_of(q, &x), CLEAR_SPAN).is_none()
-                            };
-                            dropped += usize::from(th.clearly_below(&u, &v) || out(a) || out(b));
-                        }
+                        dropped += usize::from(clearly_dropped(a, b, *p, &th));
                     }
                 }
             }
