@@ -902,6 +902,10 @@ const BLOCK: usize = 4096;
 /// each changed list sorted once. Both give the same sorted lists.
 const SMALL_BATCH: usize = 64;
 
+/// New arcs searched by one task of a batch: their crossings go to one
+/// buffer (one allocation per run of arcs, not per arc).
+const QUERY_RUN: usize = 32;
+
 /// The published ATM, incrementally: arcs are inserted as they arrive, each
 /// new arc is intersected with its partners among the arcs already there
 /// (found through a fixed lattice of buckets over the arcs' bounding boxes),
@@ -1288,26 +1292,44 @@ impl AtmIndex {
         let mut touched: Vec<u32> = Vec::new();
         for block in (base..end).step_by(BLOCK) {
             let this = &*self;
-            // (j, t_j, t_i) for each partner j < i, per new arc i.
-            let found: Vec<Vec<(u32, f64, f64)>> = (block..(block + BLOCK).min(end))
+            let block_end = (block + BLOCK).min(end);
+            // Per run of QUERY_RUN new arcs, (j, t_j, t_i) for each partner
+            // j < i of each arc i, and each arc's count of them: one
+            // allocation a run, not one an arc.
+            let found: Vec<(Vec<(u32, f64, f64)>, Vec<u32>)> = (block..block_end)
                 .into_par_iter()
+                .step_by(QUERY_RUN)
                 .map_init(
-                    || (BinaryHeap::new(), Vec::new()),
-                    |(heads, pairs), i| {
+                    || (BinaryHeap::new(), Vec::new(), Vec::new()),
+                    |(heads, pairs, lists), first| {
+                        let queries = first..(first + QUERY_RUN).min(block_end);
                         let mut out = Vec::new();
-                        if let Some(b) = &this.arcs[i] {
-                            this.crossings_found(i, b, heads, pairs, &mut out);
+                        let mut counts = Vec::with_capacity(queries.len());
+                        for i in queries {
+                            let before = out.len();
+                            if let Some(b) = &this.arcs[i] {
+                                this.crossings_found(i, b, heads, pairs, lists, &mut out);
+                            }
+                            counts.push((out.len() - before) as u32);
                         }
-                        out
+                        (out, counts)
                     },
                 )
                 .collect();
-            for (i, list) in (block..).zip(found) {
+            let per_arc = found.iter().flat_map(|(out, counts)| {
+                let mut rest = out.as_slice();
+                counts.iter().map(move |&n| {
+                    let (list, tail) = rest.split_at(n as usize);
+                    rest = tail;
+                    list
+                })
+            });
+            for (i, list) in (block..).zip(per_arc) {
                 // A new arc's own crossings are all here: room for them
                 // and no more (at 10^6 arcs, the doubling's slack was a
                 // fifth of the index).
                 self.crossings[i].reserve_exact(list.len());
-                for (j, tj, ti) in list {
+                for &(j, tj, ti) in list {
                     let ju = j as usize;
                     if ju < base {
                         touched.push(j);
@@ -1358,8 +1380,8 @@ impl AtmIndex {
             .for_each(|((ts, point), arc)| refresh(ts, point, arc));
     }
 
-    /// The crossings of arc `i` (well formed, `b`) with its partners into
-    /// `out`, as `(j, t_j, t_i)`: the arcs `j < i` with at least one
+    /// The crossings of arc `i` (well formed, `b`) with its partners,
+    /// appended to `out` as `(j, t_j, t_i)`: the arcs `j < i` with at least one
     /// transversal crossing with it, at most `cap` of them, the
     /// lowest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
@@ -1368,60 +1390,69 @@ impl AtmIndex {
     /// lists (each ascending) merged through a heap of their next
     /// candidates, and the search stops at the `cap`-th arc that crosses:
     /// it reads the lists up to that arc, not all the arcs in the buckets.
-    fn crossings_found(
-        &self,
+    fn crossings_found<'a>(
+        &'a self,
         i: usize,
         b: &Prepared,
         heads: &mut BinaryHeap<Reverse<(u32, u32)>>,
         pairs: &mut Vec<(f64, f64)>,
+        lists: &mut Vec<Scan<'a>>,
         out: &mut Vec<(u32, f64, f64)>,
     ) {
-        out.clear();
         let query = Entry::new(i as u32, b);
-        let mut lists: Vec<Scan> = Vec::new();
-        let mut all = List::default();
-        match bucket_range(&b.bounds()) {
-            Some((x0, y0, x1, y1)) => {
-                for y in y0..=y1 {
-                    for x in x0..=x1 {
-                        let Some(Lists(slots)) = self.buckets.get(&(x, y)) else {
-                            continue;
-                        };
-                        // Right of the query's corner, only arcs whose
-                        // corner is in this column pair with it here; above
-                        // it, only those whose corner is in this row.
-                        for (slot, list) in slots.iter().enumerate() {
-                            if (x == x0 || slot & 2 != 0) && (y == y0 || slot & 1 != 0) {
-                                lists.push(list.before(i));
-                            }
-                        }
-                    }
+        let Some((x0, y0, x1, y1)) = bucket_range(&b.bounds()) else {
+            // Rare (an arc many metres long): every earlier arc, once.
+            let mut all = List::default();
+            for (j, a) in self.arcs[..i].iter().enumerate() {
+                if let Some(a) = a {
+                    all.push(Entry::new(j as u32, a));
                 }
-                lists.push(self.oversized.before(i));
             }
-            None => {
-                // Rare (an arc many metres long): every earlier arc, once.
-                for (j, a) in self.arcs[..i].iter().enumerate() {
-                    if let Some(a) = a {
-                        all.push(Entry::new(j as u32, a));
+            return self.partners_in(&query, b, &mut [all.before(i)], heads, pairs, out);
+        };
+        lists.clear();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let Some(Lists(slots)) = self.buckets.get(&(x, y)) else {
+                    continue;
+                };
+                // Right of the query's corner, only arcs whose corner is in
+                // this column pair with it here; above it, only those whose
+                // corner is in this row.
+                for (slot, list) in slots.iter().enumerate() {
+                    if (x == x0 || slot & 2 != 0) && (y == y0 || slot & 1 != 0) {
+                        lists.push(list.before(i));
                     }
                 }
-                lists.push(all.before(i));
             }
         }
+        lists.push(self.oversized.before(i));
+        self.partners_in(&query, b, lists, heads, pairs, out);
+    }
+
+    /// The search of [`AtmIndex::crossings_found`] over the lists of its
+    /// query (`query`, prepared as `b`): each list's next candidate, merged
+    /// in ascending index order (a pair is in one list only), read no
+    /// further than the `cap`-th partner. Appends to `out`.
+    fn partners_in(
+        &self,
+        query: &Entry,
+        b: &Prepared,
+        lists: &mut [Scan<'_>],
+        heads: &mut BinaryHeap<Reverse<(u32, u32)>>,
+        pairs: &mut Vec<(f64, f64)>,
+        out: &mut Vec<(u32, f64, f64)>,
+    ) {
         let th = &self.threshold;
-        // Each list's next candidate, merged in ascending index order (a
-        // pair is in one list only): the search reads the lists no further
-        // than the `cap`-th partner.
         heads.clear();
         for (k, list) in lists.iter_mut().enumerate() {
-            if let Some(j) = list.next(&query, th) {
+            if let Some(j) = list.next(query, th) {
                 heads.push(Reverse((j, k as u32)));
             }
         }
         let mut found = 0;
         while let Some(Reverse((j, k))) = heads.pop() {
-            if let Some(n) = lists[k as usize].next(&query, th) {
+            if let Some(n) = lists[k as usize].next(query, th) {
                 heads.push(Reverse((n, k)));
             }
             let Some(a) = &self.arcs[j as usize] else {
