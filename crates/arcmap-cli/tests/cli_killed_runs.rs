@@ -282,11 +282,8 @@ fn import_killed_at_every_step_leaves_the_old_log_or_the_new_one() {
         bag
     });
     let reference = bags.clone().map(|bag| {
-        let log = inputs.path().join(format!("{}.log", path_str(&bag).len()));
-        let log = log.with_file_name(format!(
-            "{}-log.mcap",
-            bag.file_stem().unwrap().to_string_lossy()
-        ));
+        let stem = bag.file_stem().unwrap().to_string_lossy();
+        let log = inputs.path().join(format!("{stem}-log.mcap"));
         run(&strings(&[
             "import",
             &path_str(&bag),

@@ -446,17 +446,11 @@ fn votes_picture_keeps_its_size_and_stays_upright() {
         |x, y| if (x, y) == (0, 0) { 9 } else { 0 },
     );
     let out = scratch().join("votes-mark");
-    ok(&arcmap(&[
-        "process",
-        "--votes",
-        input.to_str().unwrap(),
-        "--method",
-        "all",
-        "--threshold",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    ok(&arcmap(&on_picture(
+        &input,
+        &["--method", "all", "--threshold", "1"],
+        &out,
+    )));
     // `all` on a picture runs the methods a picture allows; no overlays.
     let mut expected: Vec<String> = [
         "dm.png",
@@ -496,15 +490,7 @@ fn eight_bit_votes_pictures_are_read_too() {
     let p = scratch().join("eight.png");
     img.save(&p).unwrap();
     let out = scratch().join("votes-eight");
-    ok(&arcmap(&[
-        "process",
-        "--votes",
-        p.to_str().unwrap(),
-        "-m",
-        "vt",
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    ok(&arcmap(&on_picture(&p, &["-m", "vt"], &out)));
     assert_eq!(black_pixels(&out.join("vt.png")).2, vec![(2, 1)]);
 }
 
@@ -553,50 +539,18 @@ fn low_bit_depth_and_oversized_pictures_are_refused() {
     ] {
         let p = scratch().join(name);
         std::fs::write(&p, handmade_png(8, 1, depth, &[0, 0x80, 0, 0, 0])).unwrap();
-        fails(
-            &[
-                "process",
-                "--votes",
-                p.to_str().unwrap(),
-                "-m",
-                "vt",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &out,
-            "8 or 16 bit",
-        );
+        fails(&on_picture(&p, &["-m", "vt"], &out), &out, "8 or 16 bit");
     }
     // A header claiming 20000 x 20000 pixels with almost no data: refused
     // from the header, before anything of that size is allocated.
     let p = scratch().join("huge.png");
     std::fs::write(&p, handmade_png(20_000, 20_000, 8, &[0, 0, 0])).unwrap();
-    fails(
-        &[
-            "process",
-            "--votes",
-            p.to_str().unwrap(),
-            "-m",
-            "vt",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &out,
-        "over the limit",
-    );
+    fails(&on_picture(&p, &["-m", "vt"], &out), &out, "over the limit");
     // The hand-made writer itself makes readable pictures.
     let p = scratch().join("handmade-8bit.png");
     std::fs::write(&p, handmade_png(3, 1, 8, &[0, 0, 9, 0])).unwrap();
     let good = scratch().join("votes-handmade");
-    ok(&arcmap(&[
-        "process",
-        "--votes",
-        p.to_str().unwrap(),
-        "-m",
-        "vt",
-        "--out",
-        good.to_str().unwrap(),
-    ]));
+    ok(&arcmap(&on_picture(&p, &["-m", "vt"], &good)));
     assert_eq!(black_pixels(&good.join("vt.png")).2, vec![(1, 0)]);
 }
 
@@ -609,17 +563,11 @@ fn dm_ties_on_a_picture_go_to_the_leftmost_or_topmost_cell() {
         ("cols", vec![(0, 0), (1, 0), (2, 0), (3, 0)]),
     ] {
         let out = scratch().join(format!("votes-dm-{doi}"));
-        ok(&arcmap(&[
-            "process",
-            "--votes",
-            input.to_str().unwrap(),
-            "-m",
-            "dm",
-            "--doi",
-            doi,
-            "--out",
-            out.to_str().unwrap(),
-        ]));
+        ok(&arcmap(&on_picture(
+            &input,
+            &["-m", "dm", "--doi", doi],
+            &out,
+        )));
         let (_, _, mut black) = black_pixels(&out.join("dm.png"));
         black.sort_by_key(|&(x, y)| (y, x));
         let mut expect = expect;
@@ -708,19 +656,18 @@ fn thinning_a_picture_matches_matlab() {
     let input = write_votes_png("blob.png", w, h, |x, y| pic[y as usize][x as usize] as u16);
     for n in [1usize, 4] {
         let out = scratch().join(format!("votes-thin-{n}"));
-        ok(&arcmap(&[
-            "process",
-            "--votes",
-            input.to_str().unwrap(),
-            "-m",
-            "mp",
-            "--mp-op",
-            "thin",
-            "--iterations",
-            &n.to_string(),
-            "--out",
-            out.to_str().unwrap(),
-        ]));
+        ok(&arcmap(&on_picture(
+            &input,
+            &[
+                "-m",
+                "mp",
+                "--mp-op",
+                "thin",
+                "--iterations",
+                &n.to_string(),
+            ],
+            &out,
+        )));
         let expect = matlab_thin(&pic, n);
         let (_, _, black) = black_pixels(&out.join("mp.png"));
         let mut got = vec![vec![false; w as usize]; h as usize];
@@ -732,6 +679,12 @@ fn thinning_a_picture_matches_matlab() {
     // The 2 x 2 block's survivor is its bottom-left pixel (x 1, y 2).
     assert!(matlab_thin(&pic, 1)[2][1]);
     assert!(!matlab_thin(&pic, 1)[1][1]);
+}
+
+/// `arcmap process --votes PICTURE FLAGS --out OUT`, as arguments.
+fn on_picture<'a>(picture: &'a Path, flags: &[&'a str], out: &'a Path) -> Vec<&'a str> {
+    let (picture, out) = (picture.to_str().unwrap(), out.to_str().unwrap());
+    [&["process", "--votes", picture], flags, &["--out", out]].concat()
 }
 
 /// Runs a failing command: exit status 1, one error line, nothing written.
@@ -870,19 +823,7 @@ fn atm_and_bu_need_an_echo_log() {
     let input = write_votes_png("for-atm.png", 4, 4, |_, _| 1);
     for m in ["atm", "bu"] {
         let out = scratch().join(format!("err-votes-{m}"));
-        fails(
-            &[
-                "process",
-                "--votes",
-                input.to_str().unwrap(),
-                "-m",
-                m,
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &out,
-            "echoes",
-        );
+        fails(&on_picture(&input, &["-m", m], &out), &out, "echoes");
     }
 }
 
