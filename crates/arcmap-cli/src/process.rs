@@ -83,7 +83,7 @@ pub struct ProcessArgs {
     /// ATM: smallest crossing angle of a transversal intersection, degrees.
     #[arg(long, value_name = "DEG")]
     pub min_crossing_angle: Option<f64>,
-    /// ATM: most partners per arc, the lowest-indexed earlier arcs that
+    /// ATM: most partners per arc, the most recent earlier arcs that
     /// cross it (default 16, which bounds the work where echoes pile up);
     /// 0 for all of them, as the thesis and `arcmap reproduce` do.
     #[arg(long, value_name = "N")]

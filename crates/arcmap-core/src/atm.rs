@@ -97,22 +97,37 @@
 //!   exact median, and their number grows with the square of the arc
 //!   density (the same poses measured ten times give a hundred times the
 //!   crossings). [`AtmParams::max_partners`] `= Some(k)` keeps, for each arc,
-//!   its `k` *lowest-indexed* earlier partners, the arcs before it that
-//!   cross it: a property of the pair set and the input order, not of the
-//!   arrival in batches. The search tests the candidates in ascending index
-//!   order (the bucket lists merged through a heap of their next
-//!   candidates) and stops at the `k`-th that crosses, having read the
-//!   lists no further. An arc can still gain
-//!   crossings from any number of later arcs that take it as a partner.
-//!   (Until issue 8 the cap counted candidates, the arcs whose boxes
-//!   overlap: on the floor below most of them are neighbouring poses' arcs
-//!   that do not cross transversally, so with a cap of 50 only 444 k of the
-//!   0.78 M arcs got a point.) On the thesis rooms the most partners an arc
-//!   has before it is 105 (`reproduce --seeds 2 --sensor exact`, all 48 ATM
-//!   runs; the thesis sensor's pipeline runs the shared-cell variant), so
-//!   `arcmap reproduce` asks for every pair (`None`), as the thesis does,
-//!   and the default [`DEFAULT_MAX_PARTNERS`] is 16, which finds as many
-//!   of the floor's faces as 128 in a third of the time and memory.
+//!   its `k` *highest-indexed* earlier partners, the most recent arcs
+//!   before it that cross it: a property of the pair set and the input
+//!   order, not of the arrival in batches. The search tests the
+//!   candidates in descending index order (the bucket lists read from
+//!   the top and merged through a heap of their next candidates) and
+//!   stops at the `k`-th that crosses, having read the lists no further.
+//!   An arc can still gain crossings from any number of later arcs that
+//!   take it as a partner; with the most recent partners those are
+//!   mostly the next `k` or so that cross it, so each arc's median comes
+//!   from the readings on both sides of it in time, some `2 k`. (Until
+//!   stop 21 of issue 8 the cap kept the *lowest*-indexed partners: a
+//!   place's first arcs then took crossings from every later pass, and
+//!   every query read its buckets from their oldest entries, 680 of them
+//!   one by one on the office floor below against 364 now, for the same
+//!   15.3 partners. On `arcmap process -m atm` of that floor's 1.05 M
+//!   echoes the most recent partners took 27 % less time, 374 k occupied
+//!   cells against 499 k, a mean cell error of 11.8 cm against 13.3 cm,
+//!   96.0 % of the empty cells right against 94.0 % and 97.1 % of the
+//!   faces against 96.8 %, but 90.1 % of the true full cells marked,
+//!   cell for cell, against 92.4 %. Until issue 8 the cap counted
+//!   candidates, the arcs whose boxes overlap: on the floor below most of
+//!   them are neighbouring poses' arcs that do not cross transversally,
+//!   so with a cap of 50 only 444 k of the 0.78 M arcs got a point.) On
+//!   the thesis rooms the most partners an arc has before it is 105
+//!   (`reproduce --seeds 2 --sensor exact`, all 48 ATM runs; the thesis
+//!   sensor's pipeline runs the shared-cell variant), so `arcmap
+//!   reproduce` asks for every pair (`None`), as the thesis does, and
+//!   which partners a cap keeps does not touch its tables. The default
+//!   [`DEFAULT_MAX_PARTNERS`] is 16: on the floor, 8 took 22 % less time
+//!   with a mean cell error of 12.3 cm, 32 took 73 % more for 11.8 cm
+//!   and 1.2 points more of the full cells.
 //! - **Memory** is linear: per arc its prepared form (184 bytes), a 56-byte
 //!   entry per bucket its box covers (and a sixteenth of a 16-byte run
 //!   box), and its crossing parameters (at most `2 k` from its own
@@ -129,38 +144,45 @@
 //!
 //!   | arcs | cap | batch wall / CPU | the index | arcs with a point | detected |
 //!   |---|---|---|---|---|---|
-//!   | 80 k | 16 (default) | 0.52 s / 0.85 s | 54 MB | 79 261 of 79 527 | 82.6 % |
-//!   | 80 k | 128 | 0.98 s / 1.76 s | 86 MB | 79 391 | 81.6 % |
+//!   | 80 k | 16 (default) | 0.54-0.57 s / 0.92-0.97 s | 50 MB | 79 208 of 79 527 | 80.3 % |
+//!   | 80 k | 128 | 1.16-1.20 s / 2.07-2.09 s | 84 MB | 79 392 | 81.3 % |
 //!   | 80 k | none | 0.98 s / 1.77 s | 87 MB | 79 392 | 81.4 % |
-//!   | 1.05 M | 16 (default) | 11.2-12.2 s / 20.1-22.4 s | 739 MB | 1 047 986 of 1 052 815 | 96.7 % |
-//!   | 1.05 M | 128 | 48.5 s / 89.4 s | 2.65 GB | 1 052 502 | 97.2 % |
+//!   | 1.05 M | 16 (default) | 8.3-9.7 s / 14.4-17.3 s | 697 MB | 1 041 582 of 1 052 815 | 97.1 % |
 //!
-//!   (2 cores, December 2026, a noisy machine: the same binary's 1.05 M
-//!   batch ranged over 10 %; "the index" is [`AtmIndex::heap_bytes`]; the
-//!   whole process peaked at 1.25 GB and 3.87 GB at 1.05 M with the
-//!   simulator and the scoring. The 128 row is from before the runs and
-//!   the look in the plane. At 1.05 M and cap 16 the batch took 72.4 s of
-//!   CPU before the partners' search of stop 17, 24.7 s before the runs
-//!   and the look; side by side with that binary, `arcmap process -m
-//!   atm` on the floor's log took 11.4 s against 13.0 s, mean of three.)
+//!   (2 cores, December 2026, a noisy machine: side by side, the lowest
+//!   partners' binary took 12.4-13.7 s / 22.6-25.2 s for the 1.05 M batch
+//!   and 0.58-0.63 s / 0.98-1.10 s at 80 k, 82.6 % of the faces there; "the
+//!   index" is [`AtmIndex::heap_bytes`]. With no cap at all the 1.05 M
+//!   batch needs 184 s and `arcmap process` 10 GB: 99.0 % of the faces,
+//!   401 k occupied cells, a mean cell error of 10.9 cm. At 1.05 M and cap
+//!   16 the batch took 72.4 s of CPU before the partners' search of stop
+//!   17 and 24.7 s before the runs and the look in the plane of stop 19.)
 //!
-//!   The points are bit for bit those of the index before these changes
-//!   (the same hashes, every row). Where a query's time goes at 1.05 M
-//!   arcs and `k = 16`: of the earlier arcs in its buckets' lists it
-//!   tests about 680 one by one (and skips about 1,350 more by 130 run
-//!   tests), 420 of which have a box that meets its own; 63 pass the
-//!   circle test and are intersected (one in four crosses) to find its
-//!   15 partners. Their stand-in circles give 37 crossings that need a
-//!   refinement; the look in the plane drops 21 of them (12 below the
-//!   angle, 9 outside a span) and 16 are refined and kept. What is left
-//!   is spread out: the list scans are about a third of the query's
-//!   time, the refinements and the crossings' parameters (sines, cosines
-//!   and arc tangents) most of the rest. With a cap of 8 the batch takes
-//!   about 30 % less time and detects 97.2 % of the faces, with more
-//!   occupied cells (534 k against 499 k) and fewer of the empty ones
-//!   right (93.4 % against 94.0 %): 16 stays the default. Linear at constant density: on the built-in
+//!   Which partners a cap keeps is a trade-off the floor shows both ways.
+//!   Against the map of every pair, the most recent 16 are nearer at
+//!   10^6 echoes (7 % fewer occupied cells against 24 % more, a mean cell
+//!   error 1.0 cm above against 2.5 cm) and further at the bench's
+//!   default density of 80 k (9 % fewer cells against 1 % more, 0.9 cm
+//!   above against 0.3 cm below, 81.4 % of the faces against 82.5 % and
+//!   83.8 %, `process -m atm` of the floor's log); on the built-in
+//!   floors with wall following and Voronoi tracing the two give the
+//!   same measures to a few tenths. The most recent partners are kept
+//!   for the time (a fifth to a quarter less), for each arc's crossings
+//!   coming from both sides of it in time, and because on a real robot
+//!   arcs measured minutes apart carry the odometry's drift between them
+//!   while those of one pass do not.
+//!
+//!   Where a query's time goes at 1.05 M arcs and `k = 16`: of the
+//!   earlier arcs in its buckets' lists it tests about 364 one by one (and
+//!   skips about 930 more by 58 run tests); 44 pass the circle test and
+//!   are intersected to find its 15.3 partners. What is left is spread
+//!   out: the list scans, the look in the plane, the refinements and the
+//!   crossings' parameters (sines, cosines and arc tangents, with glibc's
+//!   rounding-mode save and restore about a quarter of them).
+//!
+//!   Linear at constant density: on the built-in
 //!   floors with Voronoi tracing (`arcmap process -m atm --resolution
-//!   0.05`), the method's CPU time per echo is 4.8, 3.0 and 3.3 µs on the
+//!   0.05`), the method's CPU time per echo is 3.8, 3.1 and 3.8 µs on the
 //!   50, 100 and 200 m floors (13.5 k, 41.7 k and 93 k echoes). Listing
 //!   arcs only in the buckets their curves pass, not their boxes cover,
 //!   was slower (a query meets the arcs along the same wall in every
@@ -191,7 +213,6 @@ use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};
 use std::f64::consts::TAU;
 
@@ -230,7 +251,8 @@ pub struct AtmParams {
     pub isolated: IsolatedArcs,
     /// Most partners of each arc: of the arcs before it in input order
     /// that have at least one transversal crossing with it, the `k`
-    /// lowest-indexed (see the module docs); the search stops at the
+    /// highest-indexed, the most recent (see the module docs); the search
+    /// stops at the
     /// `k`-th. `None` or `Some(0)`: all (exact, but the number of
     /// crossings, hence the cost, grows with the square of the arc
     /// density; the thesis's, and `arcmap reproduce`'s). Default
@@ -251,11 +273,12 @@ impl Default for AtmParams {
 }
 
 /// The default cap on partners per arc (see [`AtmParams::max_partners`]).
-/// On the office floor of `benches/scale.rs` 16 partners find as many of
-/// the true faces as 128 (96.7 % at 1.05 M arcs, against 96.9 % with 128
-/// at 0.78 M) in a third of the time and memory; the thesis's rooms have
-/// arcs with up to 105 partners, so their exact maps need `None` (which
-/// `arcmap reproduce` sets).
+/// On the office floor of `benches/scale.rs` at 1.05 M arcs the 16 most
+/// recent partners find 97.1 % of the true faces (every pair: 99.0 %, in
+/// twenty times the time and eleven times the memory; 32 partners: 97.2
+/// %, in 73 % more time); the thesis's rooms have arcs with up to 105
+/// partners, so their exact maps need `None` (which `arcmap reproduce`
+/// sets).
 pub const DEFAULT_MAX_PARTNERS: usize = 16;
 
 /// The default transversality threshold, degrees.
@@ -906,6 +929,11 @@ const SMALL_BATCH: usize = 64;
 /// buffer (one allocation per run of arcs, not per arc).
 const QUERY_RUN: usize = 32;
 
+/// What one task finds for its run of new arcs: `(j, t_j, t_i)` for each
+/// partner `j` of each arc `i`, arc after arc, and each arc's count of
+/// them.
+type RunCrossings = (Vec<(u32, f64, f64)>, Vec<u32>);
+
 /// The published ATM, incrementally: arcs are inserted as they arrive, each
 /// new arc is intersected with its partners among the arcs already there
 /// (found through a fixed lattice of buckets over the arcs' bounding boxes),
@@ -914,8 +942,8 @@ const QUERY_RUN: usize = 32;
 ///
 /// The partners of arc `i` are the arcs `j < i` (in insertion order) that
 /// have at least one transversal crossing with it; with
-/// [`AtmParams::max_partners`] `= Some(k)`, the `k` lowest-indexed of them
-/// (see the [module docs](self)).
+/// [`AtmParams::max_partners`] `= Some(k)`, the `k` highest-indexed of
+/// them, the most recent (see the [module docs](self)).
 /// Inserting arcs one by one or in batches of any size, with any number of
 /// threads, gives the same crossings and bit-identical points as
 /// [`reflection_points`] on all of them. [`AtmVariant::ThesisSharedCells`]
@@ -1068,18 +1096,20 @@ impl List {
         self.runs.shrink_to_fit();
     }
 
-    /// The entries before arc `i`, to be read from the first.
+    /// The entries before arc `i`, to be read from the last (the most
+    /// recent) down.
     fn before(&self, i: usize) -> Scan<'_> {
         let end = self.entries.partition_point(|e| (e.index as usize) < i);
         Scan {
             list: self,
-            at: 0,
+            at: end,
             end,
         }
     }
 }
 
-/// A query's place in a [`List`].
+/// A query's place in a [`List`]: the entries below `at` are unread;
+/// `end` is where the scan began.
 #[derive(Debug, Clone, Copy)]
 struct Scan<'a> {
     list: &'a List,
@@ -1088,19 +1118,22 @@ struct Scan<'a> {
 }
 
 impl Scan<'_> {
-    /// The index of the next entry that passes [`Entry::may_pair`] with
-    /// `query`.
+    /// The index of the next entry down that passes [`Entry::may_pair`]
+    /// with `query`. A run's box is looked at on entering the run from
+    /// above (the first, partly read run's too: its box covers later
+    /// arcs as well, which only lets more through).
     #[inline]
     fn next(&mut self, query: &Entry, th: &Threshold) -> Option<u32> {
-        while self.at < self.end {
-            if self.at.is_multiple_of(RUN)
-                && !boxes_meet(&self.list.runs[self.at / RUN], &query.bounds)
+        while self.at > 0 {
+            let k = self.at - 1;
+            if (self.at.is_multiple_of(RUN) || self.at == self.end)
+                && !boxes_meet(&self.list.runs[k / RUN], &query.bounds)
             {
-                self.at += RUN;
+                self.at = k / RUN * RUN;
                 continue;
             }
-            let e = &self.list.entries[self.at];
-            self.at += 1;
+            self.at = k;
+            let e = &self.list.entries[k];
             if e.may_pair(query, th) {
                 return Some(e.index);
             }
@@ -1296,7 +1329,7 @@ impl AtmIndex {
             // Per run of QUERY_RUN new arcs, (j, t_j, t_i) for each partner
             // j < i of each arc i, and each arc's count of them: one
             // allocation a run, not one an arc.
-            let found: Vec<(Vec<(u32, f64, f64)>, Vec<u32>)> = (block..block_end)
+            let found: Vec<RunCrossings> = (block..block_end)
                 .into_par_iter()
                 .step_by(QUERY_RUN)
                 .map_init(
@@ -1383,18 +1416,19 @@ impl AtmIndex {
     /// The crossings of arc `i` (well formed, `b`) with its partners,
     /// appended to `out` as `(j, t_j, t_i)`: the arcs `j < i` with at least one
     /// transversal crossing with it, at most `cap` of them, the
-    /// lowest-indexed. The candidates are the arcs in the buckets its box
+    /// highest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
     /// corner: see [`Lists`]) and in the oversized list that pass
-    /// [`Entry::may_pair`]; they are tested in ascending index order, the
-    /// lists (each ascending) merged through a heap of their next
-    /// candidates, and the search stops at the `cap`-th arc that crosses:
-    /// it reads the lists up to that arc, not all the arcs in the buckets.
+    /// [`Entry::may_pair`]; they are tested in descending index order, the
+    /// lists (each ascending, read from the top) merged through a heap of
+    /// their next candidates, and the search stops at the `cap`-th arc that
+    /// crosses: it reads the lists down to that arc, not all the arcs in
+    /// the buckets.
     fn crossings_found<'a>(
         &'a self,
         i: usize,
         b: &Prepared,
-        heads: &mut BinaryHeap<Reverse<(u32, u32)>>,
+        heads: &mut BinaryHeap<(u32, u32)>,
         pairs: &mut Vec<(f64, f64)>,
         lists: &mut Vec<Scan<'a>>,
         out: &mut Vec<(u32, f64, f64)>,
@@ -1432,14 +1466,14 @@ impl AtmIndex {
 
     /// The search of [`AtmIndex::crossings_found`] over the lists of its
     /// query (`query`, prepared as `b`): each list's next candidate, merged
-    /// in ascending index order (a pair is in one list only), read no
+    /// in descending index order (a pair is in one list only), read no
     /// further than the `cap`-th partner. Appends to `out`.
     fn partners_in(
         &self,
         query: &Entry,
         b: &Prepared,
         lists: &mut [Scan<'_>],
-        heads: &mut BinaryHeap<Reverse<(u32, u32)>>,
+        heads: &mut BinaryHeap<(u32, u32)>,
         pairs: &mut Vec<(f64, f64)>,
         out: &mut Vec<(u32, f64, f64)>,
     ) {
@@ -1447,13 +1481,13 @@ impl AtmIndex {
         heads.clear();
         for (k, list) in lists.iter_mut().enumerate() {
             if let Some(j) = list.next(query, th) {
-                heads.push(Reverse((j, k as u32)));
+                heads.push((j, k as u32));
             }
         }
         let mut found = 0;
-        while let Some(Reverse((j, k))) = heads.pop() {
+        while let Some((j, k)) = heads.pop() {
             if let Some(n) = lists[k as usize].next(query, th) {
-                heads.push(Reverse((n, k)));
+                heads.push((n, k));
             }
             let Some(a) = &self.arcs[j as usize] else {
                 continue;
@@ -1747,8 +1781,9 @@ mod tests {
     }
 
     /// Every arc's crossings by brute force over the pairs the cap allows:
-    /// for arc `i`, the `cap` lowest-indexed earlier arcs with at least one
-    /// transversal crossing with it (all earlier arcs tested, no boxes).
+    /// for arc `i`, the `cap` highest-indexed earlier arcs with at least one
+    /// transversal crossing with it (all earlier arcs tested, from the
+    /// last down, no boxes).
     fn brute_crossings(arcs: &[Arc], min: f64, cap: usize) -> Vec<Vec<f64>> {
         let prepared: Vec<Option<Prepared>> = arcs.iter().map(prepare).collect();
         let threshold = Threshold::new(min);
@@ -1757,7 +1792,7 @@ mod tests {
         for i in 0..arcs.len() {
             let Some(b) = &prepared[i] else { continue };
             let mut partners = 0;
-            for j in 0..i {
+            for j in (0..i).rev() {
                 let Some(a) = &prepared[j] else { continue };
                 if partners == cap {
                     break;
@@ -1825,7 +1860,7 @@ mod tests {
     }
 
     #[test]
-    fn the_cap_takes_the_lowest_indexed_partners() {
+    fn the_cap_takes_the_highest_indexed_partners() {
         let arcs = scatter(300);
         let all = brute_crossings(&arcs, 10f64.to_radians(), usize::MAX);
         let capped = brute_crossings(&arcs, 10f64.to_radians(), 3);
@@ -1842,16 +1877,16 @@ mod tests {
 
     #[test]
     fn the_cap_counts_partners_that_cross_not_candidates() {
-        // Arcs 0, 1 and 3 of a wall-following family (centres 1 cm apart,
-        // crossing at well under a degree), arc 2 across them: with a cap
-        // of 1, arc 3's partner is arc 2, the lowest-indexed that crosses
-        // it, not arc 0, whose box overlaps its box but which does not.
+        // Arc 0 across arcs 1, 2 and 3 of a wall-following family (centres
+        // 1 or 2 cm apart, crossing at well under a degree): with a cap of
+        // 1, arc 3's partner is arc 0, the highest-indexed that crosses
+        // it, not arc 2 or 1, whose boxes overlap its box but which do not.
         let family = |x: f64| through((x, 0.0), (x, 1.0), 0.2);
         let q = family(0.0).point_at(FRAC_PI_2 + 0.1);
         let arcs = [
+            through((-0.9, 0.3), (q.x, q.y), 0.2),
             family(0.0),
             family(0.01),
-            through((-0.9, 0.3), (q.x, q.y), 0.2),
             family(0.03),
         ];
         let params = AtmParams {
@@ -1864,10 +1899,12 @@ mod tests {
             crossings_of_index(&index),
             brute_crossings(&arcs, params.min_crossing_angle, 1)
         );
-        assert_eq!(index.crossings_of(3).len(), 1);
+        // Each of the family crosses arc 0 once and nothing else.
+        for i in 1..4 {
+            assert_eq!(index.crossings_of(i).len(), 1, "arc {i}");
+        }
+        assert_eq!(index.crossings_of(0).len(), 3);
         assert!((index.points()[3].unwrap() - q).norm() < 0.01);
-        // Arc 1 is the partner of nobody (arc 2 took arc 0): no point.
-        assert_eq!(index.points()[1], None);
     }
 
     #[test]
