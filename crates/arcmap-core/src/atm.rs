@@ -208,7 +208,7 @@
 //! ([`dilate_for_scoring`]).
 
 use crate::arc::Arc;
-use crate::geometry::{Point2, Vector2};
+use crate::geometry::{f32_down, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
@@ -252,10 +252,9 @@ pub struct AtmParams {
     /// Most partners of each arc: of the arcs before it in input order
     /// that have at least one transversal crossing with it, the `k`
     /// highest-indexed, the most recent (see the module docs); the search
-    /// stops at the
-    /// `k`-th. `None` or `Some(0)`: all (exact, but the number of
-    /// crossings, hence the cost, grows with the square of the arc
-    /// density; the thesis's, and `arcmap reproduce`'s). Default
+    /// stops at the `k`-th. `None` or `Some(0)`: all (exact, but the
+    /// number of crossings, hence the cost, grows with the square of the
+    /// arc density; the thesis's, and `arcmap reproduce`'s). Default
     /// [`DEFAULT_MAX_PARTNERS`], which bounds the work and the crossings
     /// kept per arc wherever echoes pile up.
     pub max_partners: Option<usize>,
@@ -411,21 +410,6 @@ impl StandIn {
         let m = 2.0 * (turn + drift * (f(self.inv_radius) + f(other.inv_radius)));
         m.clamp(1e-9, ANGLE_MARGIN)
     }
-}
-
-/// `v` as the nearest `f32` at or above it.
-pub(crate) fn f32_up(v: f64) -> f32 {
-    let f = v as f32;
-    if (f as f64) < v {
-        f.next_up()
-    } else {
-        f
-    }
-}
-
-/// `v` as the nearest `f32` at or below it.
-pub(crate) fn f32_down(v: f64) -> f32 {
-    -f32_up(-v)
 }
 
 fn prepare(arc: &Arc) -> Option<Prepared> {
@@ -1414,8 +1398,8 @@ impl AtmIndex {
     }
 
     /// The crossings of arc `i` (well formed, `b`) with its partners,
-    /// appended to `out` as `(j, t_j, t_i)`: the arcs `j < i` with at least one
-    /// transversal crossing with it, at most `cap` of them, the
+    /// appended to `out` as `(j, t_j, t_i)`: the arcs `j < i` with at
+    /// least one transversal crossing with it, at most `cap` of them, the
     /// highest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
     /// corner: see [`Lists`]) and in the oversized list that pass

@@ -1612,9 +1612,6 @@ mod tests {
         );
     }
 
-    /// Several blocks of messages, decoded while the reading goes on: the
-    /// first invalid message in log order is the error, whichever block a
-    /// decoder finished first, and it wins over damage further on.
     /// `msg` (an echo message's JSON) with `key` set to `value`.
     fn set_field(msg: &mut Vec<u8>, key: &str, value: serde_json::Value) {
         let mut v: serde_json::Value = serde_json::from_slice(msg).unwrap();
@@ -1627,6 +1624,9 @@ mod tests {
         handmade(scenario_metadata(&set.scenario, msgs.len()).unwrap(), msgs)
     }
 
+    /// Several blocks of messages, decoded while the reading goes on: the
+    /// first invalid message in log order is the error, whichever block a
+    /// decoder finished first, and it wins over damage further on.
     #[test]
     fn the_first_invalid_echo_in_log_order_wins_across_blocks() {
         let set = sample_set();

@@ -122,6 +122,22 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// `v` as the nearest `f32` at or above it: for bounds kept in `f32` that
+/// must not shrink (ATM's and TBF's list entries).
+pub(crate) fn f32_up(v: f64) -> f32 {
+    let f = v as f32;
+    if (f as f64) < v {
+        f.next_up()
+    } else {
+        f
+    }
+}
+
+/// `v` as the nearest `f32` at or below it (see [`f32_up`]).
+pub(crate) fn f32_down(v: f64) -> f32 {
+    -f32_up(-v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

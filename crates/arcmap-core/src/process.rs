@@ -418,10 +418,12 @@ fn prepare_echoes(
         validate_echoes(&echoes)?;
         return Err(error.into());
     }
-    // Before the mapper's arrays are turned into the prepared ones.
+    // Before the mapper's arrays are turned into the prepared ones (a
+    // shadowed `Cow` would live to the end of the function).
     let echoes = if wants(Method::Bu) {
         echoes.into_owned()
     } else {
+        drop(echoes);
         Vec::new()
     };
     let (votes, sub_maps, arcs, readings) = mapper.into_prepared(wants(Method::Dm))?;

@@ -97,9 +97,8 @@
 //! assert!(points.iter().all(|p| (p - post).norm() < 1e-9));
 //! ```
 
-use crate::atm::{f32_down, f32_up};
 use crate::echo::{Echo, EchoError};
-use crate::geometry::{Point2, Vector2};
+use crate::geometry::{f32_down, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::BinaryMap;
 use rayon::prelude::*;
