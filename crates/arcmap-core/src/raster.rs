@@ -209,6 +209,51 @@ impl CellCurve {
     }
 }
 
+/// The cells an arc adds to a list that may hold others before them, each
+/// once among the last [`LOOK_BACK`] (see the module docs, step 4).
+struct NewCells {
+    width: u64,
+    height: u64,
+    first_new: usize,
+    /// The low 32 bits of the last `LOOK_BACK` cells listed (`u32::MAX`
+    /// where fewer): compared all at once, with the list itself asked only
+    /// on a match, which is rare and may come from the truncation.
+    recent: [u32; LOOK_BACK],
+    listed: usize,
+}
+
+impl NewCells {
+    fn new(spec: &GridSpec, first_new: usize) -> NewCells {
+        NewCells {
+            width: spec.width as u64,
+            height: spec.height as u64,
+            first_new,
+            recent: [u32::MAX; LOOK_BACK],
+            listed: 0,
+        }
+    }
+
+    /// Lists cell (`col`, `row`) unless it is off the grid or among the
+    /// last few listed.
+    #[inline(always)]
+    fn push(&mut self, col: i64, row: i64, out: &mut Vec<usize>) {
+        // Negative coordinates wrap to huge ones: one test a side.
+        if col as u64 >= self.width || row as u64 >= self.height {
+            return;
+        }
+        let idx = (row as u64 * self.width + col as u64) as usize;
+        let low = idx as u32;
+        if self.recent.iter().fold(false, |seen, &c| seen | (c == low))
+            && out[self.first_new.max(out.len().saturating_sub(LOOK_BACK))..].contains(&idx)
+        {
+            return;
+        }
+        self.recent[self.listed % LOOK_BACK] = low;
+        self.listed += 1;
+        out.push(idx);
+    }
+}
+
 /// Appends to `out` the row-major index of every cell of `spec` that `arc`
 /// passes through, in order along the arc (increasing parameter), each
 /// exactly once. Cells are 4- or diagonally adjacent in sequence (no gaps)
@@ -246,21 +291,11 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
         sx.crossings(s0, s1, spec.width as i64, xs);
         sy.crossings(s0, s1, spec.height as i64, ys);
 
-        let (width, height) = (spec.width as i64, spec.height as i64);
         // The start cell, from the same sinusoids the crossings come from.
         let mut col = floor_i64(sx.value(s0));
         let mut row = floor_i64(sy.value(s0));
-        let push = |col: i64, row: i64, out: &mut Vec<usize>| {
-            if col < 0 || row < 0 || col >= width || row >= height {
-                return;
-            }
-            let idx = row as usize * spec.width + col as usize;
-            let recent = &out[first_new.max(out.len().saturating_sub(LOOK_BACK))..];
-            if !recent.contains(&idx) {
-                out.push(idx);
-            }
-        };
-        push(col, row, out);
+        let mut cells = NewCells::new(spec, first_new);
+        cells.push(col, row, out);
         let (mut i, mut j) = (0, 0);
         while i < xs.len() || j < ys.len() {
             let s = if j >= ys.len() || (i < xs.len() && xs[i].s <= ys[j].s) {
@@ -281,7 +316,7 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
                 (None, None) => f64::NAN,
             };
             if next != s {
-                push(col, row, out);
+                cells.push(col, row, out);
             }
         }
     });
@@ -490,6 +525,32 @@ mod tests {
             big.len(),
             near.len()
         );
+    }
+
+    #[test]
+    fn cells_whose_indices_share_their_low_bits_are_both_listed() {
+        // A grid built by hand 2^32 columns wide: the cell above (c, 0) has
+        // an index 2^32 higher, the same low 32 bits the look-back compares.
+        let wide = GridSpec {
+            width: 1 << 32,
+            ..spec(1, 40)
+        };
+        let narrow = spec(100, 40);
+        // A near-vertical piece of a large circle: column 10, rows 0 to 29.
+        let arc = Arc {
+            centre: Point2::new(-49.894, 0.15),
+            a: 50.0,
+            b: 50.0,
+            axis: 0.0,
+            start: -0.003,
+            end: 0.003,
+        };
+        let (mut got, mut want) = (Vec::new(), Vec::new());
+        rasterize_arc(&arc, &wide, &mut got);
+        rasterize_arc(&arc, &narrow, &mut want);
+        let cells = |v: &[usize], w: usize| v.iter().map(|&i| (i % w, i / w)).collect::<Vec<_>>();
+        assert!(want.len() >= 30, "{want:?}");
+        assert_eq!(cells(&got, wide.width), cells(&want, narrow.width));
     }
 
     #[test]
