@@ -296,26 +296,33 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
         let mut row = floor_i64(sy.value(s0));
         let mut cells = NewCells::new(spec, first_new);
         cells.push(col, row, out);
+        // Each list ends in a crossing at infinity, so the heads always
+        // exist: the earlier head is the next crossing, and the walk ends
+        // when both are at infinity (the arc's own are finite).
+        const END: Crossing = Crossing {
+            s: f64::INFINITY,
+            cell: 0,
+        };
+        xs.push(END);
+        ys.push(END);
         let (mut i, mut j) = (0, 0);
-        while i < xs.len() || j < ys.len() {
-            let s = if j >= ys.len() || (i < xs.len() && xs[i].s <= ys[j].s) {
+        loop {
+            let (x, y) = (xs[i].s, ys[j].s);
+            let s = if x <= y {
+                if x == f64::INFINITY {
+                    break;
+                }
                 col = xs[i].cell;
                 i += 1;
-                xs[i - 1].s
+                x
             } else {
                 row = ys[j].cell;
                 j += 1;
-                ys[j - 1].s
+                y
             };
             // Crossings at the same parameter (through a grid corner) are
             // one step: the side cells are only touched at a point.
-            let next = match (xs.get(i), ys.get(j)) {
-                (Some(x), Some(y)) => x.s.min(y.s),
-                (Some(x), None) => x.s,
-                (None, Some(y)) => y.s,
-                (None, None) => f64::NAN,
-            };
-            if next != s {
+            if xs[i].s.min(ys[j].s) != s {
                 cells.push(col, row, out);
             }
         }
