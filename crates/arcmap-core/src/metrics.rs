@@ -523,43 +523,100 @@ fn dilate3(mask: &[bool], width: usize, height: usize) -> Vec<bool> {
 
 /// Squared Euclidean distance, in cells, from every cell to the nearest set
 /// cell of `mask` (row-major); `f64::INFINITY` everywhere when none is set.
-/// Felzenszwalb and Huttenlocher's separable lower-envelope algorithm: two
-/// linear passes.
+/// Felzenszwalb and Huttenlocher's separable lower-envelope algorithm: a
+/// pass along the columns, then one along the rows.
+///
+/// The column pass starts from a binary function (0 on set cells, "far"
+/// elsewhere), whose one-dimensional transform is the squared distance to
+/// the nearest set cell of the column: two sweeps find it, where the
+/// lower envelope took ten times the work (this transform is most of the
+/// scoring of a large map). The two give the same values on every column
+/// with a set cell (the envelope's breakpoints between parabolas of value
+/// 0 are exact half-integers); on a column without one, both are "far"
+/// (1e20, plus the envelope's rounding), and far values never reach the
+/// row pass's result: a parabola 1e20 above another is beaten on the
+/// whole line, and a row of them alone is infinite. The tests compare the
+/// two, bit for bit.
 pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
-    const FAR: f64 = 1e20;
-    // Every line is independent, so lines run in parallel (the same
-    // arithmetic per line, so the same bits): first the columns, as rows
-    // of the transpose, which keeps each line contiguous, then the rows.
-    let lines = |grid: &mut [f64], len: usize, last: bool| {
-        grid.par_chunks_mut(len.max(1)).for_each_init(
-            || {
-                (
-                    vec![0.0; len],
-                    vec![0.0; len],
-                    vec![0usize; len],
-                    vec![0.0; len + 1],
-                )
-            },
-            |(f, d, v, z), line| {
-                f.copy_from_slice(line);
-                edt_1d(f, d, v, z);
-                if last {
-                    for (out, &g) in line.iter_mut().zip(d.iter()) {
-                        *out = if g >= FAR / 2.0 { f64::INFINITY } else { g };
-                    }
-                } else {
-                    line.copy_from_slice(d);
-                }
-            },
-        )
-    };
-    // The columns, drawn straight from the mask.
-    let mut columns = transpose_with(width, height, |i| if mask[i] { 0.0 } else { FAR });
-    lines(&mut columns, height, false);
+    let columns = nearest_in_columns(mask, width, height);
     let mut grid = transpose_with(height, width, |i| columns[i]);
     drop(columns);
-    lines(&mut grid, width, true);
+    envelope_lines(&mut grid, width, true);
     grid
+}
+
+/// What the distance transform treats as no set cell at all.
+const FAR: f64 = 1e20;
+
+/// The one-dimensional transform (`edt_1d`) of every line of `len` values
+/// of `grid`, in place; with `last`, far values become infinite. Lines run
+/// in parallel (the same arithmetic per line, so the same bits).
+fn envelope_lines(grid: &mut [f64], len: usize, last: bool) {
+    grid.par_chunks_mut(len.max(1)).for_each_init(
+        || {
+            (
+                vec![0.0; len],
+                vec![0.0; len],
+                vec![0usize; len],
+                vec![0.0; len + 1],
+            )
+        },
+        |(f, d, v, z), line| {
+            f.copy_from_slice(line);
+            edt_1d(f, d, v, z);
+            if last {
+                for (out, &g) in line.iter_mut().zip(d.iter()) {
+                    *out = if g >= FAR / 2.0 { f64::INFINITY } else { g };
+                }
+            } else {
+                line.copy_from_slice(d);
+            }
+        },
+    )
+}
+
+/// The column pass of [`distance_transform`], as rows of the transpose
+/// (column `c` at `[c * height, (c + 1) * height)`): per cell, the squared
+/// distance to the nearest set cell of its column, [`FAR`] in a column
+/// without one. A sweep down and one up, over blocks of
+/// [`TRANSPOSE_BLOCK`] columns so that the mask is read a run at a time.
+fn nearest_in_columns(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
+    let mut out = vec![0.0; width * height];
+    let h = height.max(1);
+    out.par_chunks_mut(h * TRANSPOSE_BLOCK)
+        .enumerate()
+        .for_each(|(block, lines)| {
+            let col0 = block * TRANSPOSE_BLOCK;
+            let cols = lines.len() / h;
+            // The row of the last set cell met, as a float: infinitely far
+            // before the first, so that the squares come out infinite.
+            let mut seen = [f64::NEG_INFINITY; TRANSPOSE_BLOCK];
+            // Down: the distance to the last set cell above (lower row).
+            for row in 0..height {
+                let cells = &mask[row * width + col0..][..cols];
+                let at = row as f64;
+                for ((line, &set), last) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+                    if set {
+                        *last = at;
+                    }
+                    line[row] = (at - *last) * (at - *last);
+                }
+            }
+            // Up: the next set cell below, where nearer; far where neither.
+            seen = [f64::INFINITY; TRANSPOSE_BLOCK];
+            for row in (0..height).rev() {
+                let cells = &mask[row * width + col0..][..cols];
+                let at = row as f64;
+                for ((line, &set), next) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+                    if set {
+                        *next = at;
+                    }
+                    let d = line[row].min((*next - at) * (*next - at));
+                    line[row] = if d == f64::INFINITY { FAR } else { d };
+                }
+            }
+        });
+    out
 }
 
 /// The transpose of a row-major `width` x `height` array whose value at
@@ -751,6 +808,59 @@ mod tests {
         assert_eq!(first_max_index([0.0, 1.0, 1.0]), 2);
         assert_eq!(first_max_index([0.2, 0.5, 0.9, 0.1]), 3);
         assert_eq!(first_max_index(std::iter::empty()), 1);
+    }
+
+    /// [`distance_transform`] with the lower envelope on the columns too,
+    /// as it was computed before the sweeps.
+    fn distance_transform_by_envelopes(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
+        let mut columns = transpose_with(width, height, |i| if mask[i] { 0.0 } else { FAR });
+        envelope_lines(&mut columns, height, false);
+        let mut grid = transpose_with(height, width, |i| columns[i]);
+        envelope_lines(&mut grid, width, true);
+        grid
+    }
+
+    #[test]
+    fn the_column_sweeps_give_the_envelopes_bits() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        // Sizes around the block of columns, densities from none to all,
+        // and masks with empty columns and rows.
+        for (w, h) in [
+            (1, 1),
+            (1, 40),
+            (40, 1),
+            (15, 16),
+            (16, 17),
+            (33, 50),
+            (300, 7),
+        ] {
+            for density in [0, 1, 20, 200, 1000] {
+                let mut mask: Vec<bool> = (0..w * h).map(|_| next() % 1000 < density).collect();
+                let want = distance_transform_by_envelopes(&mask, w, h);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&distance_transform(&mask, w, h)),
+                    bits(&want),
+                    "{w} x {h}"
+                );
+                // Every other column emptied.
+                for (i, m) in mask.iter_mut().enumerate() {
+                    *m &= i % w % 2 == 0;
+                }
+                let want = distance_transform_by_envelopes(&mask, w, h);
+                assert_eq!(
+                    bits(&distance_transform(&mask, w, h)),
+                    bits(&want),
+                    "{w} x {h}"
+                );
+            }
+        }
     }
 
     #[test]
