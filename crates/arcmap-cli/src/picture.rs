@@ -57,7 +57,10 @@ fn darkness(value: f32) -> u8 {
     if value.is_nan() {
         return 0;
     }
-    (255.0 * value.clamp(0.0, 1.0)).round() as u8
+    // `round` without libm's `roundf` (a call per pixel on x86-64's
+    // baseline): the f32 plus a half is exact in f64, and its floor (the
+    // cast of a non-negative number) is the rounding half away from zero.
+    (f64::from(255.0 * value.clamp(0.0, 1.0)) + 0.5) as u8
 }
 
 /// A processed map, upright: `255 - 255 v`, i.e. occupied cells of binary
@@ -166,6 +169,38 @@ mod tests {
     use super::*;
     use arcmap_cli::votes_png::PictureError;
     use arcmap_core::BinaryMap;
+
+    #[test]
+    fn darkness_rounds_as_f32_round() {
+        let want = |v: f32| (255.0 * v.clamp(0.0, 1.0)).round() as u8;
+        // Every f32 whose 255 v lies within 2^12 steps of a half-way point,
+        // and a stride through all the others in [0, 1].
+        for k in 0..=255u32 {
+            let mut v = (k as f32 + 0.5) / 255.0;
+            for _ in 0..4096 {
+                v = v.next_down();
+            }
+            for _ in 0..8192 {
+                assert_eq!(darkness(v), want(v), "{v:e}");
+                v = v.next_up();
+            }
+        }
+        for bits in (0..=1f32.to_bits()).step_by(997) {
+            let v = f32::from_bits(bits);
+            assert_eq!(darkness(v), want(v), "{v:e}");
+        }
+        for v in [
+            -1.0,
+            -0.0,
+            2.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.5 / 255.0,
+        ] {
+            assert_eq!(darkness(v), want(v), "{v:e}");
+        }
+        assert_eq!(darkness(f32::NAN), 0);
+    }
 
     fn grid(w: usize, h: usize) -> GridSpec {
         GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap()
