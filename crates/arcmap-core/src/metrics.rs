@@ -581,41 +581,52 @@ fn envelope_lines(grid: &mut [f64], len: usize, last: bool) {
 /// without one. A sweep down and one up, over blocks of
 /// [`TRANSPOSE_BLOCK`] columns so that the mask is read a run at a time.
 fn nearest_in_columns(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
+    in_column_blocks(width, height, |col0, lines| {
+        let h = height.max(1);
+        let cols = lines.len() / h;
+        // The row of the last set cell met, as a float: infinitely far
+        // before the first, so that the squares come out infinite.
+        let mut seen = [f64::NEG_INFINITY; TRANSPOSE_BLOCK];
+        // Down: the distance to the last set cell above (lower row).
+        for row in 0..height {
+            let cells = &mask[row * width + col0..][..cols];
+            let at = row as f64;
+            for ((line, &set), last) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+                if set {
+                    *last = at;
+                }
+                line[row] = (at - *last) * (at - *last);
+            }
+        }
+        // Up: the next set cell below, where nearer; far where neither.
+        seen = [f64::INFINITY; TRANSPOSE_BLOCK];
+        for row in (0..height).rev() {
+            let cells = &mask[row * width + col0..][..cols];
+            let at = row as f64;
+            for ((line, &set), next) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+                if set {
+                    *next = at;
+                }
+                let d = line[row].min((*next - at) * (*next - at));
+                line[row] = if d == f64::INFINITY { FAR } else { d };
+            }
+        }
+    })
+}
+
+/// A `width` x `height` row-major array's transpose (`width` rows of
+/// `height`), filled in parallel by `fill(first column, rows)` a block of
+/// [`TRANSPOSE_BLOCK`] output rows at a time, so that the input can be
+/// read a run of values at a time.
+fn in_column_blocks(
+    width: usize,
+    height: usize,
+    fill: impl Fn(usize, &mut [f64]) + Sync,
+) -> Vec<f64> {
     let mut out = vec![0.0; width * height];
-    let h = height.max(1);
-    out.par_chunks_mut(h * TRANSPOSE_BLOCK)
+    out.par_chunks_mut(height.max(1) * TRANSPOSE_BLOCK)
         .enumerate()
-        .for_each(|(block, lines)| {
-            let col0 = block * TRANSPOSE_BLOCK;
-            let cols = lines.len() / h;
-            // The row of the last set cell met, as a float: infinitely far
-            // before the first, so that the squares come out infinite.
-            let mut seen = [f64::NEG_INFINITY; TRANSPOSE_BLOCK];
-            // Down: the distance to the last set cell above (lower row).
-            for row in 0..height {
-                let cells = &mask[row * width + col0..][..cols];
-                let at = row as f64;
-                for ((line, &set), last) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
-                    if set {
-                        *last = at;
-                    }
-                    line[row] = (at - *last) * (at - *last);
-                }
-            }
-            // Up: the next set cell below, where nearer; far where neither.
-            seen = [f64::INFINITY; TRANSPOSE_BLOCK];
-            for row in (0..height).rev() {
-                let cells = &mask[row * width + col0..][..cols];
-                let at = row as f64;
-                for ((line, &set), next) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
-                    if set {
-                        *next = at;
-                    }
-                    let d = line[row].min((*next - at) * (*next - at));
-                    line[row] = if d == f64::INFINITY { FAR } else { d };
-                }
-            }
-        });
+        .for_each(|(block, lines)| fill(block * TRANSPOSE_BLOCK, lines));
     out
 }
 
@@ -624,23 +635,17 @@ fn nearest_in_columns(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
 /// rows of `height`. Blocks of [`TRANSPOSE_BLOCK`] output rows are filled
 /// together, so that the input is read a run of values at a time.
 fn transpose_with(width: usize, height: usize, value: impl Fn(usize) -> f64 + Sync) -> Vec<f64> {
-    let mut out = vec![0.0; width * height];
     let h = height.max(1);
-    out.par_chunks_mut(h * TRANSPOSE_BLOCK)
-        .enumerate()
-        .for_each(|(block, lines)| {
-            let col0 = block * TRANSPOSE_BLOCK;
-            let cols = lines.len() / h;
-            for row in 0..height {
-                for j in 0..cols {
-                    lines[j * h + row] = value(row * width + col0 + j);
-                }
+    in_column_blocks(width, height, |col0, lines| {
+        for row in 0..height {
+            for j in 0..lines.len() / h {
+                lines[j * h + row] = value(row * width + col0 + j);
             }
-        });
-    out
+        }
+    })
 }
 
-/// Output rows filled together by [`transpose_with`].
+/// Output rows filled together by [`in_column_blocks`].
 const TRANSPOSE_BLOCK: usize = 16;
 
 /// One-dimensional squared distance transform of sampled function `f`.
@@ -822,13 +827,7 @@ mod tests {
 
     #[test]
     fn the_column_sweeps_give_the_envelopes_bits() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut rng = crate::test_rng::Lcg(17);
         // Sizes around the block of columns, densities from none to all,
         // and masks with empty columns and rows.
         for (w, h) in [
@@ -841,7 +840,9 @@ mod tests {
             (300, 7),
         ] {
             for density in [0, 1, 20, 200, 1000] {
-                let mut mask: Vec<bool> = (0..w * h).map(|_| next() % 1000 < density).collect();
+                let mut mask: Vec<bool> = (0..w * h)
+                    .map(|_| rng.unit() * 1000.0 < density as f64)
+                    .collect();
                 let want = distance_transform_by_envelopes(&mask, w, h);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(
