@@ -70,7 +70,12 @@
 //! 50 m floor at 1.05 M echoes this took p_O from 5.05 s to 3.8 s of CPU
 //! and p_E (a twentieth of the echoes) from 2.76 s to 0.95 s of wall time
 //! (1.18 s without AVX). The beams are worked out and applied 65,536
-//! echoes at a time, so they stay in cache.
+//! echoes at a time, so they stay in cache. A narrow beam's runs are
+//! gathered across its rows, 64 cells at a time, before their factors are
+//! worked out: p_O's thin band is about 3.5 cells a row there (122 M cells
+//! on 36 M rows), which a row at a time left mostly to the loop's scalar
+//! tail; gathered, BU's method time on that floor went from 1.92-2.03 s
+//! to 1.51-1.56 s (`arcmap process -m bu`, three runs each, alternating).
 //!
 //! p_O visits the thin band around the arc (about 110 cells an echo on the
 //! floor); p_E the whole cone (about 4,600), which is why a growing
@@ -348,15 +353,22 @@ pub(crate) fn apply_beams(
             let first_row = block * ROW_BLOCK;
             let rows = chunk.len() / width;
             let last_row = first_row + rows - 1;
+            let mut cells = CellBatch::new();
             for beam in list.iter().map(|&i| &beams[i as usize]) {
-                let r0 = beam.row0.max(first_row);
-                let r1 = beam.row1.min(last_row);
-                for row in r0..=r1 {
-                    let line = &mut chunk[(row - first_row) * width..(row - first_row + 1) * width];
-                    row_factors(row, beam, spec, params, which, all_cols, |col, qs| {
-                        combine_run(&mut line[col..col + qs.len()], qs)
-                    });
-                }
+                let rows = (beam.row0.max(first_row), beam.row1.min(last_row));
+                beam_cells(
+                    beam,
+                    spec,
+                    params,
+                    which,
+                    rows,
+                    all_cols,
+                    &mut cells,
+                    |row, col, qs| {
+                        let at = (row - first_row) * width + col;
+                        combine_run(&mut chunk[at..at + qs.len()], qs)
+                    },
+                );
             }
         });
 }
@@ -393,18 +405,27 @@ pub(crate) fn beam_factors(
     spec: &GridSpec,
     params: &BuParams,
     which: Which,
+    cells: &mut CellBatch,
     mut apply: impl FnMut(usize, usize, f64),
 ) {
     let all_cols = (0, spec.width - 1);
-    for row in beam.row0..=beam.row1 {
-        row_factors(row, beam, spec, params, which, all_cols, |col, qs| {
+    let rows = (beam.row0, beam.row1);
+    beam_cells(
+        beam,
+        spec,
+        params,
+        which,
+        rows,
+        all_cols,
+        cells,
+        |row, col, qs| {
             for (k, &q) in qs.iter().enumerate() {
                 if q > 0.0 {
                     apply(col + k, row, q)
                 }
             }
-        });
-    }
+        },
+    );
 }
 
 /// Applies one beam to the square window of `size` x `size` cells of
@@ -412,6 +433,7 @@ pub(crate) fn beam_factors(
 /// cell it changes, `k` the row-major index within the window and `q > 0`
 /// the factor, row by row. The factors are those of the whole grid's update
 /// bit for bit (same cell centres, same formulas).
+#[allow(clippy::too_many_arguments)] // the window is `first` and `size`
 pub(crate) fn window_factors(
     beam: &Beam,
     spec: &GridSpec,
@@ -419,48 +441,109 @@ pub(crate) fn window_factors(
     which: Which,
     first: (usize, usize),
     size: usize,
+    cells: &mut CellBatch,
     mut apply: impl FnMut(usize, f64),
 ) {
-    let r0 = beam.row0.max(first.1);
-    let r1 = beam.row1.min(first.1 + size - 1);
+    let rows = (beam.row0.max(first.1), beam.row1.min(first.1 + size - 1));
     let cols = (first.0, first.0 + size - 1);
-    for row in r0..=r1 {
-        let at = (row - first.1) * size;
-        row_factors(row, beam, spec, params, which, cols, |col, qs| {
+    beam_cells(
+        beam,
+        spec,
+        params,
+        which,
+        rows,
+        cols,
+        cells,
+        |row, col, qs| {
+            let at = (row - first.1) * size + col - first.0;
             for (k, &q) in qs.iter().enumerate() {
                 if q > 0.0 {
-                    apply(at + col + k - first.0, q)
+                    apply(at + k, q)
                 }
             }
-        });
-    }
+        },
+    );
 }
 
 /// Below this |n_x| a cone edge is nearly parallel to a row and bounds the
 /// row's columns too loosely to be worth using (the exact test remains).
 const EDGE_MIN: f64 = 0.05;
 
-/// Calls `apply(col, factors)` for runs of cells of one grid row, within
-/// the columns `cols` (inclusive), that the beam may change: `factors[k]`
-/// is the factor of cell `col + k`, `0.0` where the cell is outside the
-/// cone (the update rule leaves a cell unchanged by a factor of 0, bit for
-/// bit), in column order, each cell at most once.
+/// Calls `apply(row, col, factors)` for runs of cells of the beam's rows
+/// `rows.0..=rows.1` (inclusive) within the columns `cols` (inclusive)
+/// that the beam may change: `factors[k]` is the factor of cell `col + k`
+/// of `row`, `0.0` where the cell is outside the cone (the update rule
+/// leaves a cell unchanged by a factor of 0, bit for bit), rows in order
+/// and each row's cells in column order, each cell at most once.
 ///
-/// The columns tried are those in the annulus of radii that can give a
-/// non-zero factor, in the cone's bounding box, and within two cells of
-/// the cone's two edges (half-planes through the apex); every cell tried
-/// still passes the exact `atan2` test, so the culling only skips cells
-/// that test would reject: a skipped centre lies at least `0.1` cell
-/// outside an edge, an angle far beyond rounding.
+/// A narrow beam's runs are gathered in `cells` across rows and their
+/// factors worked out together: the thin band of p_O gives about 3.5
+/// cells a row on the office floor, which a row at a time left to the
+/// scalar tail of a four-wide loop. Each cell's factor is the same
+/// operations on the same values either way, so the same bits.
+#[allow(clippy::too_many_arguments)] // the rows and columns are ranges
 #[inline]
-fn row_factors(
-    row: usize,
+fn beam_cells(
     beam: &Beam,
     spec: &GridSpec,
     params: &BuParams,
     which: Which,
+    rows: (usize, usize),
     cols: (usize, usize),
-    mut apply: impl FnMut(usize, &[f64]),
+    cells: &mut CellBatch,
+    mut apply: impl FnMut(usize, usize, &[f64]),
+) {
+    let Some(narrow) = NarrowFactors::new(beam, spec, params, which) else {
+        for row in rows.0..=rows.1 {
+            row_spans(row, beam, spec, cols, |dy, c0, c1| {
+                let factors = RowFactors::new(beam, spec, params, which, dy);
+                let mut out = [0.0f64; SPAN];
+                let mut col = c0;
+                while col <= c1 {
+                    let out = &mut out[..(c1 + 1 - col).min(SPAN)];
+                    for (k, q) in out.iter_mut().enumerate() {
+                        *q = factors.cell(col + k);
+                    }
+                    apply(row, col, out);
+                    col += out.len();
+                }
+            });
+        }
+        return;
+    };
+    cells.clear();
+    for row in rows.0..=rows.1 {
+        row_spans(row, beam, spec, cols, |dy, c0, c1| {
+            let mut col = c0;
+            while col <= c1 {
+                if cells.is_full() {
+                    cells.flush(&narrow, &mut apply);
+                }
+                col += cells.push(row, col, c1 + 1 - col, dy);
+            }
+        });
+    }
+    cells.flush(&narrow, &mut apply);
+}
+
+/// Calls `span(dy, c0, c1)` for the runs of columns `c0..=c1` of one grid
+/// row, within `cols` (inclusive), that the beam may change (at most two,
+/// in column order, disjoint); `dy` is the row's cell centres' offset
+/// from the apex.
+///
+/// The columns are those in the annulus of radii that can give a non-zero
+/// factor, in the cone's bounding box, and within two cells of the cone's
+/// two edges (half-planes through the apex); every cell tried still passes
+/// the exact `atan2` test, so the culling only skips cells that test would
+/// reject: a skipped centre lies at least `0.1` cell outside an edge, an
+/// angle far beyond rounding.
+#[inline]
+fn row_spans(
+    row: usize,
+    beam: &Beam,
+    spec: &GridSpec,
+    cols: (usize, usize),
+    mut span: impl FnMut(f64, usize, usize),
 ) {
     let res = spec.resolution;
     let y = spec.origin.y + (row as f64 + 0.5) * res;
@@ -500,8 +583,6 @@ fn row_factors(
         spans[1] = (beam.apex.x + inner, beam.apex.x + outer);
         2
     };
-    let row = RowFactors::new(beam, spec, params, which, dy);
-    let mut factors = [0.0f64; SPAN];
     for &(x0, x1) in &spans[..n] {
         let (x0, x1) = (x0.max(x_lo), x1.min(x_hi));
         // Ending a cell or more before it starts, the span has no column
@@ -518,40 +599,205 @@ fn row_factors(
         if c1 < c0 {
             continue;
         }
-        let (c0, c1) = (c0 as usize, c1 as usize);
-        let mut col = c0;
-        while col <= c1 {
-            let out = &mut factors[..(c1 + 1 - col).min(SPAN)];
-            row.fill(col, out);
-            apply(col, out);
-            col += out.len();
-        }
+        span(dy, c0 as usize, c1 as usize);
     }
 }
 
-/// Cells whose factors are worked out at a time: a run of one row.
+/// Cells of the cell-by-cell path worked out at a time: a run of one row.
 const SPAN: usize = 32;
 
-/// The column numbers `0.0, 1.0, ...` of a run, as `f64`: `col0 as f64 +
-/// OFFSETS[k]` is `(col0 + k) as f64` exactly, and a load the compiler can
-/// vectorise, unlike an integer conversion of each column.
-const OFFSETS: [f64; SPAN] = {
-    let mut k = [0.0; SPAN];
-    let mut i = 0;
-    while i < SPAN {
-        k[i] = i as f64;
-        i += 1;
+/// Cells of a narrow beam gathered before their factors are worked out.
+const BATCH: usize = 64;
+
+/// Scratch for [`beam_cells`]: a narrow beam's runs of cells, gathered
+/// across rows (each cell's column as `f64` and its row's offset `dy`, the
+/// inputs of its factor), so that [`NarrowFactors::fill`] works on whole
+/// groups of four cells. Made once and reused for many beams: it is
+/// 2.5 KB.
+pub(crate) struct CellBatch {
+    cols: [f64; BATCH],
+    dys: [f64; BATCH],
+    factors: [f64; BATCH],
+    /// `(row, first column, cells)` of each run, in order.
+    runs: [(usize, usize, usize); BATCH],
+    cells: usize,
+    n_runs: usize,
+}
+
+impl CellBatch {
+    pub(crate) fn new() -> Self {
+        CellBatch {
+            cols: [0.0; BATCH],
+            dys: [0.0; BATCH],
+            factors: [0.0; BATCH],
+            runs: [(0, 0, 0); BATCH],
+            cells: 0,
+            n_runs: 0,
+        }
     }
-    k
-};
+
+    fn clear(&mut self) {
+        self.cells = 0;
+        self.n_runs = 0;
+    }
+
+    fn is_full(&self) -> bool {
+        self.cells == BATCH
+    }
+
+    /// Adds the first cells of the run of `len` (> 0) from `col` on `row`
+    /// that fit (at least one, as the batch is not full); returns how many.
+    fn push(&mut self, row: usize, col: usize, len: usize, dy: f64) -> usize {
+        let take = len.min(BATCH - self.cells);
+        for (k, (c, d)) in self.cols[self.cells..self.cells + take]
+            .iter_mut()
+            .zip(&mut self.dys[self.cells..self.cells + take])
+            .enumerate()
+        {
+            *c = (col + k) as f64;
+            *d = dy;
+        }
+        self.runs[self.n_runs] = (row, col, take);
+        self.n_runs += 1;
+        self.cells += take;
+        take
+    }
+
+    /// Works out the gathered cells' factors, hands each run to `apply`
+    /// as [`beam_cells`] does, and empties the batch.
+    fn flush(&mut self, narrow: &NarrowFactors, apply: &mut impl FnMut(usize, usize, &[f64])) {
+        let n = self.cells;
+        narrow.fill(&self.cols[..n], &self.dys[..n], &mut self.factors[..n]);
+        let mut at = 0;
+        for &(row, col, len) in &self.runs[..self.n_runs] {
+            apply(row, col, &self.factors[at..at + len]);
+            at += len;
+        }
+        self.clear();
+    }
+}
 
 /// Below this half-beamwidth (radians), every cell of the cone has
 /// `|across| / along <= tan(theta_0) < 0.66`: the sight angle then only
 /// takes the first branch of [`sight_angle`], and a cell past 0.66 is
-/// outside the cone whatever its angle, so [`RowFactors::fill`] works
+/// outside the cone whatever its angle, so [`NarrowFactors::fill`] works
 /// without branches (which lets the compiler work two or more cells at
 /// once). Wider beams, and the exact ellipse, take the cell-by-cell path.
 const BRANCH_FREE_MAX_HALF_BEAM: f64 = 0.5;
+
+/// A narrow beam's constants for the branch-free factors of its cells
+/// (see [`BRANCH_FREE_MAX_HALF_BEAM`]), copied out of the beam so the
+/// loop need not reload them after each store.
+struct NarrowFactors {
+    origin_x: f64,
+    res: f64,
+    apex_x: f64,
+    cos_b: f64,
+    sin_b: f64,
+    theta0: f64,
+    per_theta0: f64,
+    /// The radial factor is `1 - ((sigma - centre) * scale)^2`.
+    centre: f64,
+    scale: f64,
+    /// p_E's band of radii (p_O's is `|u| < 1`).
+    lo: f64,
+    hi: f64,
+    occupied: bool,
+}
+
+impl NarrowFactors {
+    /// `None` for a beam that takes the cell-by-cell path (a wide beam,
+    /// the exact ellipse).
+    fn new(beam: &Beam, spec: &GridSpec, params: &BuParams, which: Which) -> Option<Self> {
+        let wide = beam.half_beamwidth.is_nan() || beam.half_beamwidth >= BRANCH_FREE_MAX_HALF_BEAM;
+        if beam.foci.is_some() || wide {
+            return None;
+        }
+        let (centre, scale, lo, hi) = match which {
+            // |sigma - r| < r_eps, as |u| < 1
+            Which::Occupied => (beam.range, beam.per_eps, f64::NEG_INFINITY, f64::INFINITY),
+            Which::Empty => (
+                params.r_min,
+                beam.per_empty,
+                params.r_min,
+                beam.range - params.range_error,
+            ),
+        };
+        Some(NarrowFactors {
+            origin_x: spec.origin.x,
+            res: spec.resolution,
+            apex_x: beam.apex.x,
+            cos_b: beam.cos_b,
+            sin_b: beam.sin_b,
+            theta0: beam.half_beamwidth,
+            per_theta0: beam.per_theta0,
+            centre,
+            scale,
+            lo,
+            hi,
+            occupied: which == Which::Occupied,
+        })
+    }
+
+    /// The factors of the cells in columns `cols` (as `f64`) of the rows
+    /// at offsets `dys`, `0.0` outside the cone.
+    #[inline]
+    fn fill(&self, cols: &[f64], dys: &[f64], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            unsafe { self.fill_avx(cols, dys, out) };
+            return;
+        }
+        self.fill_plain(cols, dys, out);
+    }
+
+    /// [`NarrowFactors::fill_plain`] compiled for AVX: four cells at a
+    /// time. The same IEEE operations in the same order (AVX has no fused
+    /// multiply-add, and Rust never fuses on its own), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn fill_avx(&self, cols: &[f64], dys: &[f64], out: &mut [f64]) {
+        self.fill_plain(cols, dys, out);
+    }
+
+    /// The branch-free factors: [`RowFactors::cell`]'s operations, with
+    /// the tests that it returns early on folded into one mask.
+    #[inline(always)]
+    fn fill_plain(&self, cols: &[f64], dys: &[f64], out: &mut [f64]) {
+        let NarrowFactors {
+            origin_x,
+            res,
+            apex_x,
+            cos_b,
+            sin_b,
+            theta0,
+            per_theta0,
+            centre,
+            scale,
+            lo,
+            hi,
+            occupied,
+        } = *self;
+        for ((q, &col), &dy) in out.iter_mut().zip(cols).zip(dys) {
+            let dx = origin_x + (col + 0.5) * res - apex_x;
+            let along = dx * cos_b + dy * sin_b;
+            let sigma = (dx * dx + dy * dy).sqrt();
+            let u = (sigma - centre) * scale;
+            let radial = 1.0 - u * u;
+            let (inside, theta) = small_sight_angle(cos_b * dy - sin_b * dx, along);
+            let t = theta * per_theta0;
+            let v = radial * (1.0 - t * t);
+            let in_band = if occupied {
+                u.abs() < 1.0
+            } else {
+                sigma >= lo && sigma <= hi
+            };
+            let keep = along > 0.0 && in_band && inside && theta < theta0 && v > 0.0;
+            *q = if keep { v } else { 0.0 };
+        }
+    }
+}
 
 /// What the factors of one row's cells share: the beam's constants and the
 /// row's offset from the apex. Reciprocals are taken once a beam: a
@@ -580,71 +826,6 @@ impl<'a> RowFactors<'a> {
             dy,
             r_min: params.r_min,
             top,
-        }
-    }
-
-    /// The factors of the cells `col0..col0 + out.len()` of the row, `0.0`
-    /// outside the cone.
-    #[inline]
-    fn fill(&self, col0: usize, out: &mut [f64]) {
-        let beam = self.beam;
-        let wide = beam.half_beamwidth.is_nan() || beam.half_beamwidth >= BRANCH_FREE_MAX_HALF_BEAM;
-        if beam.foci.is_some() || wide {
-            for (k, q) in out.iter_mut().enumerate() {
-                *q = self.cell(col0 + k);
-            }
-            return;
-        }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX, checked just above.
-            unsafe { self.fill_narrow_avx(col0, out) };
-            return;
-        }
-        self.fill_narrow(col0, out);
-    }
-
-    /// [`RowFactors::fill_narrow`] compiled for AVX: four cells at a time.
-    /// The same IEEE operations in the same order (AVX has no fused
-    /// multiply-add, and Rust never fuses on its own), so the same bits.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn fill_narrow_avx(&self, col0: usize, out: &mut [f64]) {
-        self.fill_narrow(col0, out);
-    }
-
-    /// The branch-free factors of a narrow beam's cells (see
-    /// [`BRANCH_FREE_MAX_HALF_BEAM`]).
-    #[inline(always)]
-    fn fill_narrow(&self, col0: usize, out: &mut [f64]) {
-        let beam = self.beam;
-        let c0 = col0 as f64;
-        // Locals, so the loops need not reload them after each store.
-        let (dy, cos_b, sin_b) = (self.dy, beam.cos_b, beam.sin_b);
-        let (origin_x, res, apex_x) = (self.origin_x, self.res, beam.apex.x);
-        let (theta0, per_theta0) = (beam.half_beamwidth, beam.per_theta0);
-        let (centre, scale, lo, hi) = match self.which {
-            // |sigma - r| < r_eps, as |u| < 1
-            Which::Occupied => (beam.range, beam.per_eps, f64::NEG_INFINITY, f64::INFINITY),
-            Which::Empty => (self.r_min, beam.per_empty, self.r_min, self.top),
-        };
-        let occupied = self.which == Which::Occupied;
-        for (q, off) in out.iter_mut().zip(&OFFSETS) {
-            let dx = origin_x + (c0 + off + 0.5) * res - apex_x;
-            let along = dx * cos_b + dy * sin_b;
-            let sigma = (dx * dx + dy * dy).sqrt();
-            let u = (sigma - centre) * scale;
-            let radial = 1.0 - u * u;
-            let (inside, theta) = small_sight_angle(cos_b * dy - sin_b * dx, along);
-            let t = theta * per_theta0;
-            let v = radial * (1.0 - t * t);
-            let in_band = if occupied {
-                u.abs() < 1.0
-            } else {
-                sigma >= lo && sigma <= hi
-            };
-            let keep = along > 0.0 && in_band && inside && theta < theta0 && v > 0.0;
-            *q = if keep { v } else { 0.0 };
         }
     }
 
@@ -943,14 +1124,17 @@ mod tests {
 
     #[test]
     fn the_branch_free_factors_are_the_cell_by_cell_ones_bit_for_bit() {
-        // Whole rows of a grid around random narrow cones (cells behind the
-        // apex, beside the cone, on and off the band), both arrays, against
-        // the per-cell rules; the cell-by-cell path is the one wide beams
-        // and the exact ellipse take.
+        // Random narrow cones, both arrays: every cell `beam_cells` hands
+        // on (gathered across rows in batches, worked out by `fill`, AVX
+        // where the CPU has it, and by the plain build of the same loop)
+        // against the per-cell rules, which wide beams and the exact
+        // ellipse take; and batches of cells from anywhere on the grid
+        // (behind the apex, beside the cone, on and off the band).
         let sp = GridSpec::new(Point2::new(-1.5, -1.5), 0.01, 300, 300).unwrap();
         let mut rng = crate::test_rng::Lcg(23);
         let mut next = || rng.unit();
-        let mut kept = 0;
+        let mut cells = CellBatch::new();
+        let (mut kept, mut handed) = (0, 0);
         for k in 0..200 {
             let at = Point2::new(next() - 0.5, next() - 0.5);
             let mut e = mono((at.x, at.y), next() * 360.0, 0.07 + 1.2 * next());
@@ -964,31 +1148,70 @@ mod tests {
                 let Some(beam) = beam_of(&e, &sp, &params, which) else {
                     continue;
                 };
-                for row in (0..sp.height).step_by(7) {
-                    let dy = sp.origin.y + (row as f64 + 0.5) * sp.resolution - beam.apex.y;
-                    let factors = RowFactors::new(&beam, &sp, &params, which, dy);
-                    for col0 in (0..sp.width).step_by(SPAN) {
-                        let n = SPAN.min(sp.width - col0);
-                        // `fill` (AVX where the CPU has it) and the plain
-                        // build of the same loop.
-                        let (mut fast, mut plain) = ([0.0; SPAN], [0.0; SPAN]);
-                        factors.fill(col0, &mut fast[..n]);
-                        if e.half_beamwidth < BRANCH_FREE_MAX_HALF_BEAM {
-                            factors.fill_narrow(col0, &mut plain[..n]);
-                        } else {
-                            plain = fast;
+                let narrow = NarrowFactors::new(&beam, &sp, &params, which).unwrap();
+                let dy_of =
+                    |row: usize| sp.origin.y + (row as f64 + 0.5) * sp.resolution - beam.apex.y;
+                let cell = |col: usize, row: usize| {
+                    RowFactors::new(&beam, &sp, &params, which, dy_of(row)).cell(col)
+                };
+                let all = (0, sp.width - 1);
+                let mut runs = Vec::new();
+                beam_cells(
+                    &beam,
+                    &sp,
+                    &params,
+                    which,
+                    (beam.row0, beam.row1),
+                    all,
+                    &mut cells,
+                    |row, col, qs| {
+                        runs.push((row, col, qs.len()));
+                        for (j, &q) in qs.iter().enumerate() {
+                            assert_eq!(
+                                q.to_bits(),
+                                cell(col + j, row).to_bits(),
+                                "echo {k} {which:?}"
+                            );
+                            handed += 1;
                         }
-                        for j in 0..n {
-                            let slow = factors.cell(col0 + j).to_bits();
-                            assert_eq!(fast[j].to_bits(), slow, "echo {k} {which:?} row {row}");
-                            assert_eq!(plain[j].to_bits(), slow, "echo {k} {which:?} row {row}");
-                            kept += usize::from(fast[j] > 0.0);
-                        }
+                    },
+                );
+                // The runs are the rows' spans, in order, split only where
+                // a batch filled up.
+                let mut spans = Vec::new();
+                for row in beam.row0..=beam.row1 {
+                    row_spans(row, &beam, &sp, all, |_, c0, c1| {
+                        spans.push((row, c0, c1 + 1 - c0))
+                    });
+                }
+                let mut merged: Vec<(usize, usize, usize)> = Vec::new();
+                for (row, col, len) in runs {
+                    match merged.last_mut() {
+                        Some(last) if last.0 == row && last.1 + last.2 == col => last.2 += len,
+                        _ => merged.push((row, col, len)),
+                    }
+                }
+                assert_eq!(merged, spans, "echo {k} {which:?}");
+                for _ in 0..8 {
+                    let picked: Vec<(usize, usize)> = (0..BATCH)
+                        .map(|_| ((next() * 300.0) as usize, (next() * 300.0) as usize))
+                        .collect();
+                    let cols: Vec<f64> = picked.iter().map(|&(c, _)| c as f64).collect();
+                    let dys: Vec<f64> = picked.iter().map(|&(_, r)| dy_of(r)).collect();
+                    let (mut fast, mut plain) = ([0.0; BATCH], [0.0; BATCH]);
+                    narrow.fill(&cols, &dys, &mut fast);
+                    narrow.fill_plain(&cols, &dys, &mut plain);
+                    for (j, &(c, r)) in picked.iter().enumerate() {
+                        let slow = cell(c, r).to_bits();
+                        assert_eq!(fast[j].to_bits(), slow, "echo {k} {which:?}");
+                        assert_eq!(plain[j].to_bits(), slow, "echo {k} {which:?}");
+                        kept += usize::from(fast[j] > 0.0);
                     }
                 }
             }
         }
-        assert!(kept > 10_000, "{kept}");
+        assert!(handed > 100_000, "{handed}");
+        assert!(kept > 1000, "{kept}");
     }
 
     #[test]
@@ -999,7 +1222,8 @@ mod tests {
         let sp = GridSpec::new(Point2::new(-1.0, -1.0), 0.02, 100, 100).unwrap();
         let mut rng = crate::test_rng::Lcg(7);
         let mut next = || rng.unit();
-        let mut cells = 0;
+        let mut cells = CellBatch::new();
+        let mut tried = 0;
         for k in 0..300 {
             let at = Point2::new(next() - 0.5, next() - 0.5);
             let bearing = next() * std::f64::consts::TAU;
@@ -1024,7 +1248,9 @@ mod tests {
                     continue;
                 };
                 let mut culled = Vec::new();
-                beam_factors(&beam, &sp, &params, which, |c, r, q| culled.push((c, r, q)));
+                beam_factors(&beam, &sp, &params, which, &mut cells, |c, r, q| {
+                    culled.push((c, r, q))
+                });
                 let open = Beam {
                     edges: [(0.0, 0.0); 2],
                     r_lo: 0.0,
@@ -1036,12 +1262,14 @@ mod tests {
                     ..beam
                 };
                 let mut all = Vec::new();
-                beam_factors(&open, &sp, &params, which, |c, r, q| all.push((c, r, q)));
+                beam_factors(&open, &sp, &params, which, &mut cells, |c, r, q| {
+                    all.push((c, r, q))
+                });
                 assert_eq!(culled, all, "echo {k}, {which:?}");
-                cells += all.len();
+                tried += all.len();
             }
         }
-        assert!(cells > 50_000, "{cells}");
+        assert!(tried > 50_000, "{tried}");
     }
 
     #[test]

@@ -747,8 +747,9 @@ fn apply_beams_to_store(
         }
         Store::Dense(values) => {
             let w = lattice.width;
+            let mut cells = bu::CellBatch::new();
             for beam in beams {
-                bu::beam_factors(beam, lattice, params, which, |col, row, q| {
+                bu::beam_factors(beam, lattice, params, which, &mut cells, |col, row, q| {
                     bu::combine(&mut values[row * w + col], q)
                 });
             }
@@ -844,16 +845,26 @@ fn apply_beams_to_tiles(
     let work = |(key, list, mut tile): Job| {
         let mut fresh: Option<Tile<f64>> = None;
         let first = (key.0 * TILE, key.1 * TILE);
+        let mut cells = bu::CellBatch::new();
         for &i in &list {
             let beam = &beams[i as usize];
-            bu::window_factors(beam, lattice, params, which, first, TILE, |k, q| {
-                let tile = match tile.as_deref_mut() {
-                    Some(tile) => tile,
-                    None => fresh.get_or_insert_with(|| Tile::new(stamp)),
-                };
-                tile.stamp = stamp;
-                bu::combine(&mut tile.cells[k], q)
-            });
+            bu::window_factors(
+                beam,
+                lattice,
+                params,
+                which,
+                first,
+                TILE,
+                &mut cells,
+                |k, q| {
+                    let tile = match tile.as_deref_mut() {
+                        Some(tile) => tile,
+                        None => fresh.get_or_insert_with(|| Tile::new(stamp)),
+                    };
+                    tile.stamp = stamp;
+                    bu::combine(&mut tile.cells[k], q)
+                },
+            );
         }
         fresh.map(|tile| (key, tile))
     };
