@@ -24,10 +24,8 @@ use arcmap_cli::votes_png::picture_row;
 /// it back with [`votes_from_png`] gives the same grid (a lossless round
 /// trip), so arc maps can be exchanged with other tools.
 pub fn votes_picture(votes: &VoteGrid) -> Gray16Image {
-    let spec = votes.spec();
-    ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
-        let row = picture_row(spec.height, y as usize);
-        Luma([votes.votes()[spec.index(x as usize, row)]])
+    upright(&votes.spec(), 1, |row, line| {
+        line.copy_from_slice(grid_row(votes.votes(), &votes.spec(), row))
     })
 }
 
@@ -38,15 +36,14 @@ pub fn votes_picture(votes: &VoteGrid) -> Gray16Image {
 pub fn votes_view(votes: &VoteGrid) -> GrayImage {
     let spec = votes.spec();
     let max = votes.votes().iter().copied().max().unwrap_or(0);
-    ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
-        let row = picture_row(spec.height, y as usize);
-        let v = votes.votes()[spec.index(x as usize, row)];
-        let shade = if max == 0 {
-            255
-        } else {
-            255 - ((255 * u32::from(v) + u32::from(max) / 2) / u32::from(max)) as u8
-        };
-        Luma([shade])
+    upright(&spec, 1, |row, line| {
+        for (shade, &v) in line.iter_mut().zip(grid_row(votes.votes(), &spec, row)) {
+            *shade = if max == 0 {
+                255
+            } else {
+                255 - ((255 * u32::from(v) + u32::from(max) / 2) / u32::from(max)) as u8
+            };
+        }
     })
 }
 
@@ -69,9 +66,10 @@ fn darkness(value: f32) -> u8 {
 /// through its values as `f32`.
 pub fn map_picture<T: Occupancy>(map: &Map<T>) -> GrayImage {
     let spec = map.spec();
-    ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
-        let row = picture_row(spec.height, y as usize);
-        Luma([255 - darkness(map.values()[spec.index(x as usize, row)].as_f32())])
+    upright(&spec, 1, |row, line| {
+        for (shade, v) in line.iter_mut().zip(grid_row(map.values(), &spec, row)) {
+            *shade = 255 - darkness(v.as_f32());
+        }
     })
 }
 
@@ -103,20 +101,30 @@ pub fn overlay_picture<T: Occupancy>(
     poses: &[Point2],
 ) -> RgbImage {
     let spec = map.spec();
-    let mut img = ImageBuffer::from_fn(spec.width as u32, spec.height as u32, |x, y| {
-        let row = picture_row(spec.height, y as usize);
-        let i = spec.index(x as usize, row);
-        let base = match truth {
-            Some(t) if t.get(i).copied().unwrap_or(false) => TRUTH_COLOUR,
-            _ => [255, 255, 255],
-        };
-        let a = u16::from(darkness(map.values()[i].as_f32()));
-        let mix = |b: u8, m: u8| ((u16::from(b) * (255 - a) + u16::from(m) * a + 127) / 255) as u8;
-        Rgb([
-            mix(base[0], MAP_COLOUR[0]),
-            mix(base[1], MAP_COLOUR[1]),
-            mix(base[2], MAP_COLOUR[2]),
-        ])
+    let mut img: RgbImage = upright(&spec, 3, |row, line| {
+        let values = grid_row(map.values(), &spec, row);
+        // The rest of the truth raster from this row on (a raster shorter
+        // than the grid leaves the rest white).
+        let truth = truth.and_then(|t| t.get(row * spec.width..)).unwrap_or(&[]);
+        for (x, (pixel, v)) in line.chunks_exact_mut(3).zip(values).enumerate() {
+            let base = if truth.get(x) == Some(&true) {
+                TRUTH_COLOUR
+            } else {
+                [255, 255, 255]
+            };
+            let a = u16::from(darkness(v.as_f32()));
+            if a == 0 {
+                // What the blend gives: (255 b + 127) / 255 = b. Most
+                // cells are empty.
+                pixel.copy_from_slice(&base);
+                continue;
+            }
+            let mix =
+                |b: u8, m: u8| ((u16::from(b) * (255 - a) + u16::from(m) * a + 127) / 255) as u8;
+            for ((out, b), m) in pixel.iter_mut().zip(base).zip(MAP_COLOUR) {
+                *out = mix(b, m);
+            }
+        }
     });
     for p in poses {
         mark_cross(&mut img, &spec, p);
@@ -130,6 +138,34 @@ pub fn processed_overlay(map: &ProcessedMap, truth: Option<&[bool]>, poses: &[Po
         ProcessedMap::Binary(m) => overlay_picture(m, truth, poses),
         ProcessedMap::Graded(m) => overlay_picture(m, truth, poses),
     }
+}
+
+/// Grid row `row` of `values` (one per cell of `spec`, row-major).
+fn grid_row<'a, T>(values: &'a [T], spec: &GridSpec, row: usize) -> &'a [T] {
+    &values[row * spec.width..(row + 1) * spec.width]
+}
+
+/// A picture of `spec`'s grid with `channels` subpixels a cell, upright:
+/// `draw(row, line)` fills the picture line of grid row `row`. Lines are
+/// drawn in parallel, whole slices at a time (a closure per pixel with its
+/// index arithmetic was a tenth of a run's instructions at 80 k echoes).
+fn upright<P>(
+    spec: &GridSpec,
+    channels: usize,
+    draw: impl Fn(usize, &mut [P::Subpixel]) + Sync,
+) -> ImageBuffer<P, Vec<P::Subpixel>>
+where
+    P: image::Pixel,
+    P::Subpixel: Send,
+{
+    use rayon::prelude::*;
+    let line = spec.width * channels;
+    let mut raw = vec![<P::Subpixel as image::Primitive>::DEFAULT_MIN_VALUE; line * spec.height];
+    raw.par_chunks_mut(line.max(1))
+        .enumerate()
+        .for_each(|(y, out)| draw(picture_row(spec.height, y), out));
+    ImageBuffer::from_raw(spec.width as u32, spec.height as u32, raw)
+        .expect("a buffer of the picture's size")
 }
 
 /// Draws a cross of arm 2 pixels at world point `p`.
@@ -258,6 +294,66 @@ mod tests {
         assert_eq!(img.get_pixel(5, 4).0, POSE_COLOUR);
         assert_eq!(img.get_pixel(7, 4).0, POSE_COLOUR);
         assert_eq!(img.get_pixel(8, 4).0, [255, 255, 255]);
+    }
+
+    #[test]
+    fn pictures_are_their_pixel_by_pixel_definitions() {
+        // The line-at-a-time drawing against each picture's rule written
+        // pixel by pixel, on an odd-sized grid with every kind of value
+        // (empty, full, grays, NaN, out of [0, 1]) and a truth raster that
+        // ends inside a row.
+        let spec = grid(37, 23);
+        let mut state = 7u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as u32
+        };
+        let values: Vec<f32> = (0..spec.len())
+            .map(|_| match next() % 6 {
+                0 | 1 => 0.0,
+                2 => 1.0,
+                3 => (next() % 1000) as f32 / 999.0,
+                4 => f32::NAN,
+                _ => (next() % 3) as f32 - 1.0,
+            })
+            .collect();
+        let map = Map::from_values(spec, values.clone()).unwrap();
+        let votes =
+            VoteGrid::from_votes(spec, (0..spec.len()).map(|_| (next() % 9) as u16).collect())
+                .unwrap();
+        let truth: Vec<bool> = (0..spec.len() - 11).map(|_| next() % 4 == 0).collect();
+        let max = u32::from(*votes.votes().iter().max().unwrap());
+        let (w, h) = (spec.width as u32, spec.height as u32);
+        let at = |x: u32, y: u32| spec.index(x as usize, picture_row(spec.height, y as usize));
+        let gray = map_picture(&map);
+        let view = votes_view(&votes);
+        let raw = votes_picture(&votes);
+        let overlay = overlay_picture(&map, Some(&truth), &[]);
+        for y in 0..h {
+            for x in 0..w {
+                let i = at(x, y);
+                assert_eq!(gray.get_pixel(x, y)[0], 255 - darkness(values[i]));
+                assert_eq!(raw.get_pixel(x, y)[0], votes.votes()[i]);
+                let v = u32::from(votes.votes()[i]);
+                assert_eq!(
+                    u32::from(view.get_pixel(x, y)[0]),
+                    255 - (255 * v + max / 2) / max
+                );
+                let base = if truth.get(i) == Some(&true) {
+                    TRUTH_COLOUR
+                } else {
+                    [255, 255, 255]
+                };
+                let a = u16::from(darkness(values[i]));
+                let mix = |b: u8, m: u8| {
+                    ((u16::from(b) * (255 - a) + u16::from(m) * a + 127) / 255) as u8
+                };
+                let want = [0, 1, 2].map(|k| mix(base[k], MAP_COLOUR[k]));
+                assert_eq!(overlay.get_pixel(x, y).0, want, "({x}, {y})");
+            }
+        }
     }
 
     #[test]
