@@ -227,12 +227,14 @@ pub fn evaluate<T: Occupancy>(map: &Map<T>, world: &World) -> Measures {
     // True empty cells inside the world: centre inside the bounds, farther
     // than one cell (Chebyshev) from any true wall cell.
     let near_wall = dilate3(&truth, spec.width, spec.height);
+    let inside = Inside::new(&world.bounds, &spec);
     let mut empty_cells = 0usize;
     let mut empty_kept = 0usize;
-    for row in 0..spec.height {
-        for col in 0..spec.width {
-            let i = spec.index(col, row);
-            if near_wall[i] || !world.bounds.contains(&spec.cell_centre(col, row)) {
+    for row in (0..spec.height).filter(|&row| inside.rows[row]) {
+        let first = row * spec.width;
+        for (col, _) in inside.cols.iter().enumerate().filter(|&(_, &c)| c) {
+            let i = first + col;
+            if near_wall[i] {
                 continue;
             }
             empty_cells += 1;
@@ -274,6 +276,36 @@ pub fn evaluate<T: Occupancy>(map: &Map<T>, world: &World) -> Measures {
     }
 }
 
+/// Which cells of a grid have their centres inside a world's bounds, by
+/// column and by row: a centre's x depends on its column only and its y
+/// on its row, so `rows[row] && cols[col]` is
+/// `bounds.contains(&spec.cell_centre(col, row))`, the same comparisons of
+/// the same values, without a point a cell (the scoring's loops over every
+/// cell spent most of their time there).
+struct Inside {
+    cols: Vec<bool>,
+    rows: Vec<bool>,
+}
+
+impl Inside {
+    fn new(bounds: &crate::Aabb, spec: &GridSpec) -> Inside {
+        Inside {
+            cols: (0..spec.width)
+                .map(|col| {
+                    let x = spec.cell_centre(col, 0).x;
+                    x >= bounds.min.x && x <= bounds.max.x
+                })
+                .collect(),
+            rows: (0..spec.height)
+                .map(|row| {
+                    let y = spec.cell_centre(0, row).y;
+                    y >= bounds.min.y && y <= bounds.max.y
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The journal's two correct detection rates of a map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DetectionRates {
@@ -292,7 +324,8 @@ pub fn journal_rates(
     spec: &GridSpec,
     world: &World,
 ) -> DetectionRates {
-    let inside = |col: usize, row: usize| world.bounds.contains(&spec.cell_centre(col, row));
+    let inside = Inside::new(&world.bounds, spec);
+    let inside = |col: usize, row: usize| inside.rows[row] && inside.cols[col];
     let free = |col: usize, row: usize| !truth[spec.index(col, row)] && inside(col, row);
     let (mut full, mut full_hit, mut empty, mut empty_kept) = (0usize, 0usize, 0usize, 0usize);
     for row in 0..spec.height {
@@ -582,36 +615,45 @@ fn envelope_lines(grid: &mut [f64], len: usize, last: bool) {
 /// [`TRANSPOSE_BLOCK`] columns so that the mask is read a run at a time.
 fn nearest_in_columns(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
     in_column_blocks(width, height, |col0, lines| {
-        let h = height.max(1);
-        let cols = lines.len() / h;
-        // The row of the last set cell met, as a float: infinitely far
-        // before the first, so that the squares come out infinite.
-        let mut seen = [f64::NEG_INFINITY; TRANSPOSE_BLOCK];
-        // Down: the distance to the last set cell above (lower row).
-        for row in 0..height {
-            let cells = &mask[row * width + col0..][..cols];
-            let at = row as f64;
-            for ((line, &set), last) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
-                if set {
-                    *last = at;
-                }
-                line[row] = (at - *last) * (at - *last);
-            }
-        }
-        // Up: the next set cell below, where nearer; far where neither.
-        seen = [f64::INFINITY; TRANSPOSE_BLOCK];
-        for row in (0..height).rev() {
-            let cells = &mask[row * width + col0..][..cols];
-            let at = row as f64;
-            for ((line, &set), next) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
-                if set {
-                    *next = at;
-                }
-                let d = line[row].min((*next - at) * (*next - at));
-                line[row] = if d == f64::INFINITY { FAR } else { d };
-            }
-        }
+        nearest_in_block(mask, width, height, col0, lines)
     })
+}
+
+/// One block of [`nearest_in_columns`]: the columns from `col0` on, as
+/// the rows `lines` of the transpose. Kept out of rayon's consumer:
+/// inlined there, its loops compiled worse (some 80 M instructions over
+/// the two transforms of a 2750 x 2750 grid).
+#[inline(never)]
+fn nearest_in_block(mask: &[bool], width: usize, height: usize, col0: usize, lines: &mut [f64]) {
+    let h = height.max(1);
+    let cols = lines.len() / h;
+    // The row of the last set cell met, as a float: infinitely far
+    // before the first, so that the squares come out infinite.
+    let mut seen = [f64::NEG_INFINITY; TRANSPOSE_BLOCK];
+    // Down: the distance to the last set cell above (lower row).
+    for row in 0..height {
+        let cells = &mask[row * width + col0..][..cols];
+        let at = row as f64;
+        for ((line, &set), last) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+            if set {
+                *last = at;
+            }
+            line[row] = (at - *last) * (at - *last);
+        }
+    }
+    // Up: the next set cell below, where nearer; far where neither.
+    seen = [f64::INFINITY; TRANSPOSE_BLOCK];
+    for row in (0..height).rev() {
+        let cells = &mask[row * width + col0..][..cols];
+        let at = row as f64;
+        for ((line, &set), next) in lines.chunks_exact_mut(h).zip(cells).zip(&mut seen) {
+            if set {
+                *next = at;
+            }
+            let d = line[row].min((*next - at) * (*next - at));
+            line[row] = if d == f64::INFINITY { FAR } else { d };
+        }
+    }
 }
 
 /// A `width` x `height` row-major array's transpose (`width` rows of
@@ -725,6 +767,35 @@ mod tests {
             }
         }
         BinaryMap::from_bools(spec, &out).unwrap()
+    }
+
+    #[test]
+    fn inside_by_columns_and_rows_is_the_bounds_test_cell_for_cell() {
+        // Bounds inside, across and outside the grid, with edges on cell
+        // centres (where `<=` matters) and between them.
+        let spec = GridSpec::new(crate::Point2::new(-0.3, 0.2), 0.1, 17, 11).unwrap();
+        let centre = |k: usize| spec.cell_centre(k, k);
+        let (c2, c5, c9) = (centre(2), centre(5), centre(9));
+        let edges = [-1.0, c2.x, -0.05, 0.0, c5.x, 0.3, c9.x, 1.3, 5.0];
+        let mut mixed = 0;
+        for &x0 in &edges {
+            for &x1 in &edges {
+                for (y0, y1) in [(c2.y, c9.y), (0.45, 1.15), (-1.0, 0.0), (c5.y, 5.0)] {
+                    let bounds = Aabb::new((x0, y0), (x1, y1));
+                    let inside = Inside::new(&bounds, &spec);
+                    let mut n = 0;
+                    for row in 0..spec.height {
+                        for col in 0..spec.width {
+                            let want = bounds.contains(&spec.cell_centre(col, row));
+                            assert_eq!(inside.rows[row] && inside.cols[col], want);
+                            n += usize::from(want);
+                        }
+                    }
+                    mixed += usize::from(n > 0 && n < spec.len());
+                }
+            }
+        }
+        assert!(mixed > 50, "{mixed}");
     }
 
     #[test]
