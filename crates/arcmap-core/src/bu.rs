@@ -382,7 +382,7 @@ pub(crate) fn combine(p: &mut f64, q: f64) {
 /// [`combine`] cell by cell; a factor of `0.0` leaves `p` (in `[0, 1]`)
 /// as it was, bit for bit.
 #[inline]
-fn combine_run(ps: &mut [f64], qs: &[f64]) {
+pub(crate) fn combine_run(ps: &mut [f64], qs: &[f64]) {
     for (p, &q) in ps.iter_mut().zip(qs) {
         combine(p, q);
     }
@@ -429,10 +429,13 @@ pub(crate) fn beam_factors(
 }
 
 /// Applies one beam to the square window of `size` x `size` cells of
-/// `spec` whose first cell is `first` (column, row): `apply(k, q)` for each
-/// cell it changes, `k` the row-major index within the window and `q > 0`
-/// the factor, row by row. The factors are those of the whole grid's update
-/// bit for bit (same cell centres, same formulas).
+/// `spec` whose first cell is `first` (column, row): `apply(k, factors)`
+/// for each run of cells of a row that holds a cell it changes, `k` the
+/// row-major index within the window of the run's first cell and
+/// `factors` its cells' factors, `0.0` for those it leaves (which
+/// [`combine_run`] leaves as they were, bit for bit), row by row. The
+/// factors are those of the whole grid's update bit for bit (same cell
+/// centres, same formulas).
 #[allow(clippy::too_many_arguments)] // the window is `first` and `size`
 pub(crate) fn window_factors(
     beam: &Beam,
@@ -442,7 +445,7 @@ pub(crate) fn window_factors(
     first: (usize, usize),
     size: usize,
     cells: &mut CellBatch,
-    mut apply: impl FnMut(usize, f64),
+    mut apply: impl FnMut(usize, &[f64]),
 ) {
     let rows = (beam.row0.max(first.1), beam.row1.min(first.1 + size - 1));
     let cols = (first.0, first.0 + size - 1);
@@ -455,11 +458,8 @@ pub(crate) fn window_factors(
         cols,
         cells,
         |row, col, qs| {
-            let at = (row - first.1) * size + col - first.0;
-            for (k, &q) in qs.iter().enumerate() {
-                if q > 0.0 {
-                    apply(at + k, q)
-                }
+            if qs.iter().any(|&q| q > 0.0) {
+                apply((row - first.1) * size + col - first.0, qs)
             }
         },
     );

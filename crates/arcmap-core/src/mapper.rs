@@ -856,13 +856,13 @@ fn apply_beams_to_tiles(
                 first,
                 TILE,
                 &mut cells,
-                |k, q| {
+                |k, qs| {
                     let tile = match tile.as_deref_mut() {
                         Some(tile) => tile,
                         None => fresh.get_or_insert_with(|| Tile::new(stamp)),
                     };
                     tile.stamp = stamp;
-                    bu::combine(&mut tile.cells[k], q)
+                    bu::combine_run(&mut tile.cells[k..k + qs.len()], qs)
                 },
             );
         }
