@@ -609,6 +609,18 @@ const SPAN: usize = 32;
 /// Cells of a narrow beam gathered before their factors are worked out.
 const BATCH: usize = 64;
 
+/// `0.0, 1.0, ...`: the offsets of a batch's cells from a run's first
+/// column, as `f64`.
+const OFFSETS: [f64; BATCH] = {
+    let mut k = [0.0; BATCH];
+    let mut i = 0;
+    while i < BATCH {
+        k[i] = i as f64;
+        i += 1;
+    }
+    k
+};
+
 /// Scratch for [`beam_cells`]: a narrow beam's runs of cells, gathered
 /// across rows (each cell's column as `f64` and its row's offset `dy`, the
 /// inputs of its factor), so that [`NarrowFactors::fill`] works on whole
@@ -649,14 +661,14 @@ impl CellBatch {
     /// that fit (at least one, as the batch is not full); returns how many.
     fn push(&mut self, row: usize, col: usize, len: usize, dy: f64) -> usize {
         let take = len.min(BATCH - self.cells);
-        for (k, (c, d)) in self.cols[self.cells..self.cells + take]
-            .iter_mut()
-            .zip(&mut self.dys[self.cells..self.cells + take])
-            .enumerate()
-        {
-            *c = (col + k) as f64;
-            *d = dy;
+        // `first + k` is `(col + k) as f64` exactly (integers below 2^53),
+        // without an integer conversion a cell: p_E's rows are long.
+        let first = col as f64;
+        let at = self.cells..self.cells + take;
+        for (c, k) in self.cols[at.clone()].iter_mut().zip(&OFFSETS) {
+            *c = first + k;
         }
+        self.dys[at].fill(dy);
         self.runs[self.n_runs] = (row, col, take);
         self.n_runs += 1;
         self.cells += take;
@@ -1212,6 +1224,79 @@ mod tests {
         }
         assert!(handed > 100_000, "{handed}");
         assert!(kept > 1000, "{kept}");
+    }
+
+    #[test]
+    fn windows_give_the_whole_grids_update_bit_for_bit() {
+        // The growing mapper's path (a beam window by window, a run at a
+        // time) against the fixed grid's (row blocks), both arrays, mono-
+        // and bistatic echoes, both bistatic models.
+        let sp = GridSpec::new(Point2::new(-1.5, -1.5), 0.01, 300, 300).unwrap();
+        let size = 60; // five windows a side
+        let mut rng = crate::test_rng::Lcg(31);
+        let mut next = || rng.unit();
+        let echoes: Vec<Echo> = (0..120)
+            .map(|k| {
+                let at = Point2::new(2.0 * next() - 1.0, 2.0 * next() - 1.0);
+                let bearing = next() * std::f64::consts::TAU;
+                let mut e = mono((at.x, at.y), bearing.to_degrees(), 0.1 + 1.2 * next());
+                if k % 3 == 0 {
+                    let half = Vector2::new(-bearing.sin(), bearing.cos()) * 0.045;
+                    e.firing = Firing::Ab;
+                    e.transmitter = at - half;
+                    e.receiver = at + half;
+                    e.path_length += 0.01;
+                }
+                e
+            })
+            .collect();
+        let mut cells = CellBatch::new();
+        for bistatic in [BistaticModel::CentreCone, BistaticModel::Ellipse] {
+            let params = BuParams {
+                bistatic,
+                ..BuParams::default()
+            };
+            for which in [Which::Occupied, Which::Empty] {
+                let beams: Vec<Beam> = echoes
+                    .iter()
+                    .filter_map(|e| beam_of(e, &sp, &params, which))
+                    .collect();
+                let mut whole = vec![0.0f64; sp.len()];
+                apply_beams(&mut whole, &beams, &sp, &params, which);
+                let mut windows = vec![0.0f64; sp.len()];
+                for beam in &beams {
+                    for first_row in (0..sp.height).step_by(size) {
+                        for first_col in (0..sp.width).step_by(size) {
+                            let first = (first_col, first_row);
+                            window_factors(
+                                beam,
+                                &sp,
+                                &params,
+                                which,
+                                first,
+                                size,
+                                &mut cells,
+                                |k, qs| {
+                                    let at =
+                                        (first_row + k / size) * sp.width + first_col + k % size;
+                                    assert!(qs.iter().any(|&q| q > 0.0));
+                                    combine_run(&mut windows[at..at + qs.len()], qs);
+                                },
+                            );
+                        }
+                    }
+                }
+                let changed = whole.iter().filter(|&&p| p > 0.0).count();
+                assert!(changed > 5_000, "{bistatic:?} {which:?}: {changed}");
+                assert!(
+                    whole
+                        .iter()
+                        .zip(&windows)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{bistatic:?} {which:?}"
+                );
+            }
+        }
     }
 
     #[test]
