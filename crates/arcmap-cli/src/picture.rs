@@ -24,7 +24,7 @@ use arcmap_cli::votes_png::picture_row;
 /// it back with [`votes_from_png`] gives the same grid (a lossless round
 /// trip), so arc maps can be exchanged with other tools.
 pub fn votes_picture(votes: &VoteGrid) -> Gray16Image {
-    upright(&votes.spec(), 1, |row, line| {
+    upright(&votes.spec(), |row, line| {
         line.copy_from_slice(grid_row(votes.votes(), &votes.spec(), row))
     })
 }
@@ -36,7 +36,7 @@ pub fn votes_picture(votes: &VoteGrid) -> Gray16Image {
 pub fn votes_view(votes: &VoteGrid) -> GrayImage {
     let spec = votes.spec();
     let max = votes.votes().iter().copied().max().unwrap_or(0);
-    upright(&spec, 1, |row, line| {
+    upright(&spec, |row, line| {
         for (shade, &v) in line.iter_mut().zip(grid_row(votes.votes(), &spec, row)) {
             *shade = if max == 0 {
                 255
@@ -66,7 +66,7 @@ fn darkness(value: f32) -> u8 {
 /// through its values as `f32`.
 pub fn map_picture<T: Occupancy>(map: &Map<T>) -> GrayImage {
     let spec = map.spec();
-    upright(&spec, 1, |row, line| {
+    upright(&spec, |row, line| {
         for (shade, v) in line.iter_mut().zip(grid_row(map.values(), &spec, row)) {
             *shade = 255 - darkness(v.as_f32());
         }
@@ -101,7 +101,7 @@ pub fn overlay_picture<T: Occupancy>(
     poses: &[Point2],
 ) -> RgbImage {
     let spec = map.spec();
-    let mut img: RgbImage = upright(&spec, 3, |row, line| {
+    let mut img: RgbImage = upright(&spec, |row, line| {
         let values = grid_row(map.values(), &spec, row);
         // The rest of the truth raster from this row on (a raster shorter
         // than the grid leaves the rest white).
@@ -145,13 +145,13 @@ fn grid_row<'a, T>(values: &'a [T], spec: &GridSpec, row: usize) -> &'a [T] {
     &values[row * spec.width..(row + 1) * spec.width]
 }
 
-/// A picture of `spec`'s grid with `channels` subpixels a cell, upright:
-/// `draw(row, line)` fills the picture line of grid row `row`. Lines are
-/// drawn in parallel, whole slices at a time (a closure per pixel with its
-/// index arithmetic was a tenth of a run's instructions at 80 k echoes).
+/// A picture of `spec`'s grid, upright: `draw(row, line)` fills the
+/// picture line of grid row `row` (a pixel's subpixels one after the
+/// other). Lines are drawn in parallel, whole slices at a time (a closure
+/// per pixel with its index arithmetic was a tenth of a run's
+/// instructions at 80 k echoes).
 fn upright<P>(
     spec: &GridSpec,
-    channels: usize,
     draw: impl Fn(usize, &mut [P::Subpixel]) + Sync,
 ) -> ImageBuffer<P, Vec<P::Subpixel>>
 where
@@ -159,7 +159,7 @@ where
     P::Subpixel: Send,
 {
     use rayon::prelude::*;
-    let line = spec.width * channels;
+    let line = spec.width * usize::from(P::CHANNEL_COUNT);
     let mut raw = vec![<P::Subpixel as image::Primitive>::DEFAULT_MIN_VALUE; line * spec.height];
     raw.par_chunks_mut(line.max(1))
         .enumerate()
