@@ -1226,6 +1226,21 @@ mod tests {
         assert!(kept > 1000, "{kept}");
     }
 
+    /// A cone from `at` at any bearing, 0.1 to 1.3 m long; every third
+    /// one (by `k`) a crosstalk echo of a pair 9 cm wide.
+    fn random_echo(k: usize, at: Point2, next: &mut impl FnMut() -> f64) -> Echo {
+        let bearing = next() * std::f64::consts::TAU;
+        let mut e = mono((at.x, at.y), bearing.to_degrees(), 0.1 + 1.2 * next());
+        if k.is_multiple_of(3) {
+            let half = Vector2::new(-bearing.sin(), bearing.cos()) * 0.045;
+            e.firing = Firing::Ab;
+            e.transmitter = at - half;
+            e.receiver = at + half;
+            e.path_length += 0.01;
+        }
+        e
+    }
+
     #[test]
     fn windows_give_the_whole_grids_update_bit_for_bit() {
         // The growing mapper's path (a beam window by window, a run at a
@@ -1238,16 +1253,7 @@ mod tests {
         let echoes: Vec<Echo> = (0..120)
             .map(|k| {
                 let at = Point2::new(2.0 * next() - 1.0, 2.0 * next() - 1.0);
-                let bearing = next() * std::f64::consts::TAU;
-                let mut e = mono((at.x, at.y), bearing.to_degrees(), 0.1 + 1.2 * next());
-                if k % 3 == 0 {
-                    let half = Vector2::new(-bearing.sin(), bearing.cos()) * 0.045;
-                    e.firing = Firing::Ab;
-                    e.transmitter = at - half;
-                    e.receiver = at + half;
-                    e.path_length += 0.01;
-                }
-                e
+                random_echo(k, at, &mut next)
             })
             .collect();
         let mut cells = CellBatch::new();
@@ -1311,15 +1317,7 @@ mod tests {
         let mut tried = 0;
         for k in 0..300 {
             let at = Point2::new(next() - 0.5, next() - 0.5);
-            let bearing = next() * std::f64::consts::TAU;
-            let mut e = mono((at.x, at.y), bearing.to_degrees(), 0.1 + 1.2 * next());
-            if k % 3 == 0 {
-                let half = Vector2::new(-bearing.sin(), bearing.cos()) * 0.045;
-                e.firing = Firing::Ab;
-                e.transmitter = at - half;
-                e.receiver = at + half;
-                e.path_length += 0.01;
-            }
+            let e = random_echo(k, at, &mut next);
             let params = BuParams {
                 bistatic: if k % 2 == 0 {
                     BistaticModel::CentreCone
