@@ -356,19 +356,11 @@ pub(crate) fn apply_beams(
             let mut cells = CellBatch::new();
             for beam in list.iter().map(|&i| &beams[i as usize]) {
                 let rows = (beam.row0.max(first_row), beam.row1.min(last_row));
-                beam_cells(
-                    beam,
-                    spec,
-                    params,
-                    which,
-                    rows,
-                    all_cols,
-                    &mut cells,
-                    |row, col, qs| {
-                        let at = (row - first_row) * width + col;
-                        combine_run(&mut chunk[at..at + qs.len()], qs)
-                    },
-                );
+                let cone = Cone::new(beam, spec, params, which);
+                beam_cells(cone, rows, all_cols, &mut cells, |row, col, qs| {
+                    let at = (row - first_row) * width + col;
+                    combine_run(&mut chunk[at..at + qs.len()], qs)
+                });
             }
         });
 }
@@ -410,22 +402,14 @@ pub(crate) fn beam_factors(
 ) {
     let all_cols = (0, spec.width - 1);
     let rows = (beam.row0, beam.row1);
-    beam_cells(
-        beam,
-        spec,
-        params,
-        which,
-        rows,
-        all_cols,
-        cells,
-        |row, col, qs| {
-            for (k, &q) in qs.iter().enumerate() {
-                if q > 0.0 {
-                    apply(col + k, row, q)
-                }
+    let cone = Cone::new(beam, spec, params, which);
+    beam_cells(cone, rows, all_cols, cells, |row, col, qs| {
+        for (k, &q) in qs.iter().enumerate() {
+            if q > 0.0 {
+                apply(col + k, row, q)
             }
-        },
-    );
+        }
+    });
 }
 
 /// Applies one beam to the square window of `size` x `size` cells of
@@ -449,20 +433,12 @@ pub(crate) fn window_factors(
 ) {
     let rows = (beam.row0.max(first.1), beam.row1.min(first.1 + size - 1));
     let cols = (first.0, first.0 + size - 1);
-    beam_cells(
-        beam,
-        spec,
-        params,
-        which,
-        rows,
-        cols,
-        cells,
-        |row, col, qs| {
-            if qs.iter().any(|&q| q > 0.0) {
-                apply((row - first.1) * size + col - first.0, qs)
-            }
-        },
-    );
+    let cone = Cone::new(beam, spec, params, which);
+    beam_cells(cone, rows, cols, cells, |row, col, qs| {
+        if qs.iter().any(|&q| q > 0.0) {
+            apply((row - first.1) * size + col - first.0, qs)
+        }
+    });
 }
 
 /// Below this |n_x| a cone edge is nearly parallel to a row and bounds the
@@ -481,18 +457,20 @@ const EDGE_MIN: f64 = 0.05;
 /// cells a row on the office floor, which a row at a time left to the
 /// scalar tail of a four-wide loop. Each cell's factor is the same
 /// operations on the same values either way, so the same bits.
-#[allow(clippy::too_many_arguments)] // the rows and columns are ranges
 #[inline]
 fn beam_cells(
-    beam: &Beam,
-    spec: &GridSpec,
-    params: &BuParams,
-    which: Which,
+    cone: Cone<'_>,
     rows: (usize, usize),
     cols: (usize, usize),
     cells: &mut CellBatch,
     mut apply: impl FnMut(usize, usize, &[f64]),
 ) {
+    let Cone {
+        beam,
+        spec,
+        params,
+        which,
+    } = cone;
     let Some(narrow) = NarrowFactors::new(beam, spec, params, which) else {
         for row in rows.0..=rows.1 {
             row_spans(row, beam, spec, cols, |dy, c0, c1| {
@@ -524,6 +502,27 @@ fn beam_cells(
         });
     }
     cells.flush(&narrow, &mut apply);
+}
+
+/// A beam with what its factors depend on: the grid, the update's
+/// parameters and the array they are for.
+#[derive(Clone, Copy)]
+struct Cone<'a> {
+    beam: &'a Beam,
+    spec: &'a GridSpec,
+    params: &'a BuParams,
+    which: Which,
+}
+
+impl<'a> Cone<'a> {
+    fn new(beam: &'a Beam, spec: &'a GridSpec, params: &'a BuParams, which: Which) -> Self {
+        Cone {
+            beam,
+            spec,
+            params,
+            which,
+        }
+    }
 }
 
 /// Calls `span(dy, c0, c1)` for the runs of columns `c0..=c1` of one grid
@@ -1169,10 +1168,7 @@ mod tests {
                 let all = (0, sp.width - 1);
                 let mut runs = Vec::new();
                 beam_cells(
-                    &beam,
-                    &sp,
-                    &params,
-                    which,
+                    Cone::new(&beam, &sp, &params, which),
                     (beam.row0, beam.row1),
                     all,
                     &mut cells,
