@@ -68,7 +68,30 @@
 //! 691 M read its reading for a box test that half passed (TBF's method
 //! time there 4.2-5.3 s before, 3.6-4.2 s after, side by side; one
 //! thread, 8.0-9.0 s and 6.5-8.0 s). The memory is 66 MB more there.
-//! Both grids have at most 16 buckets a reading. Where the same places are
+//! Both grids have at most 16 buckets a reading.
+//!
+//! Three shortcuts change no point (stop 24 of issue 8, on that floor,
+//! where 488 M sensor-grid entries are read for 71 M pairs, whose 135 M
+//! crossings give 5.8 M hypotheses, all but one confirmed):
+//! - **Confirmations from the neighbours first.** The readings within
+//!   [`NEAR_IN_ORDER`] places of the pair's two in input order (the same
+//!   pose's other firings and the poses before and after) are tested
+//!   first; they hold the confirmations of 98.8 % of the hypotheses there.
+//!   Only where they are too few is the bucket counted, from zero. Both
+//!   count the readings that pass the rule, so the answer is the same.
+//! - **The sensor grid's entries carry what the partner search tests
+//!   first**, the sensor and the box in `f32` rounded outwards (32 bytes
+//!   an entry), so that it reads them in order instead of each reading.
+//! - **The pair's crossing angle before its crossings**: the circles
+//!   cross at the same angle at both points, whose cosine follows from the
+//!   radii and the baseline (no square root). A pair clearly below the
+//!   threshold (a millionth in the cosine) or whose circles miss is
+//!   dropped; 5 in 6 of the crossings were.
+//!
+//! TBF's method time there (`arcmap process -m tbf --resolution 0.02` of
+//! the 1.05 M log, the report's `cpu_ms`), old and new binaries
+//! alternately: 3.4-3.9 s before, 2.0-2.5 s after; the peak memory 30 MB
+//! more. Where the same places are
 //! measured again and again, most of the readings whose boxes overlap come
 //! from sensors too far apart to pair (on a 50 m floor at 1 M echoes, 4 %
 //! of them passed): looking them up by box instead took TBF 11.6 s there,
@@ -342,11 +365,6 @@ impl Buckets {
         )
     }
 
-    /// The readings listed in bucket `(x, y)`.
-    fn at(&self, x: usize, y: usize) -> &[u32] {
-        &self.items[self.span(x, y)]
-    }
-
     /// Where bucket `(x, y)`'s readings are in `items`.
     fn span(&self, x: usize, y: usize) -> std::ops::Range<usize> {
         let k = y * self.nx + x;
@@ -408,6 +426,77 @@ impl Ring {
     }
 }
 
+/// A reading as the partner search looks at it first, beside its entry
+/// in the sensor grid: its sensor (the baseline test's own `f64`s) and
+/// its box rounded outwards to `f32`, which meets another's so rounded
+/// wherever the exact boxes meet.
+#[derive(Debug, Clone, Copy)]
+struct Sited {
+    sensor: Point2,
+    bounds: [f32; 4],
+}
+
+impl Sited {
+    /// An entry no box meets and no baseline passes (a reading that is
+    /// not well formed is in no list, so this is never read).
+    const NONE: Sited = Sited {
+        sensor: Point2::new(f64::NAN, f64::NAN),
+        bounds: [
+            f32::INFINITY,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NEG_INFINITY,
+        ],
+    };
+
+    fn of(c: &Indexed) -> Sited {
+        Sited {
+            sensor: c.reading.sensor,
+            bounds: [
+                f32_down(c.min.x),
+                f32_down(c.min.y),
+                f32_up(c.max.x),
+                f32_up(c.max.y),
+            ],
+        }
+    }
+}
+
+/// Whether two boxes (min x, min y, max x, max y) overlap.
+#[inline]
+fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
+    (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
+}
+
+/// Whether the reading `c` confirms the point `p` (rule 3): `p` inside
+/// its beam and within `tol` of its range circle. The box test first,
+/// which every point the rule accepts passes (the box is the arc's padded
+/// by `tol`) and which also makes the rule's readings exactly those
+/// listed in the point's bucket: a bucket lists the readings whose boxes
+/// meet it, and the point's cell lies between its box corners' cells.
+#[inline]
+fn confirms(c: &Indexed, p: &Point2, tol: f64) -> bool {
+    if p.x < c.min.x || p.x > c.max.x || p.y < c.min.y || p.y > c.max.y {
+        return false;
+    }
+    let r = &c.reading;
+    ((p - r.sensor).norm() - r.range).abs() <= tol && r.sees(&c.dir, c.cos_half, p)
+}
+
+/// Readings whose confirmations [`points`] looks at first: those within
+/// this many places of either reading of the pair, in input order.
+const NEAR_IN_ORDER: usize = 4;
+
+/// The readings within [`NEAR_IN_ORDER`] places of `i` or `j` (`i < j`,
+/// both below `n`), each once, `i` and `j` left out.
+fn near_in_order(i: usize, j: usize, n: usize) -> impl Iterator<Item = usize> {
+    let w = NEAR_IN_ORDER;
+    let first = i.saturating_sub(w)..(i + w + 1).min(n);
+    // Where the two windows meet, the second starts after the first.
+    let second = (j.saturating_sub(w)).max(first.end)..(j + w + 1).min(n);
+    first.chain(second).filter(move |&k| k != i && k != j)
+}
+
 /// The kept TBF points, in reading order (pairs `(i, j)`, `i < j`, by `i`
 /// then in the order the sensor grid lists `j`): every hypothesis of two
 /// nearby readings inside both beams, crossing at the threshold angle or
@@ -455,13 +544,51 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     let Some(near) = Buckets::build(&sensors, max_baseline / 2.0) else {
         return Vec::new();
     };
+    // Beside each entry, what the partner search tests first, so that it
+    // reads the entries in bucket order, not the readings (a cache miss
+    // each).
+    let sited: Vec<Sited> = near
+        .items
+        .par_iter()
+        .map(|&k| indexed[k as usize].as_ref().map_or(Sited::NONE, Sited::of))
+        .collect();
     let n = indexed.len();
     let tan_min = params.min_crossing_angle.max(0.0).tan();
+    // Two circles cross at the same angle at both points, the angle
+    // between the radii there, whose cosine is `(ra^2 + rb^2 - d^2) / (2
+    // ra rb)`. A pair whose cosine is a millionth above the threshold's
+    // (a few microradians below it in angle, a thousand times what the
+    // rounding of the crossing points moves the radii), or that does not
+    // cross, is dropped before the crossings are worked out: on the
+    // 1.05 M-echo floor, 5 in 6 of the crossings. Only between the
+    // angles where that bound is the test's.
+    let cos_pre = if (1e-6..std::f64::consts::FRAC_PI_2 - 1e-6).contains(&params.min_crossing_angle)
+    {
+        params.min_crossing_angle.cos() + 1e-6
+    } else {
+        f64::INFINITY
+    };
     let max_baseline2 = params.max_baseline * params.max_baseline;
     let confirmed = |p: &Point2, i: usize, j: usize| -> bool {
         let need = params.min_confirmations;
         if need == 0 {
             return true;
+        }
+        // First the readings next to the pair's in input order, the
+        // neighbouring firings and poses (on the 1.05 M-echo floor they
+        // hold the confirmations of 98.8 % of the hypotheses), then, if
+        // they are not enough, the bucket from scratch. The same readings
+        // are counted either way: a reading confirms by the rule alone,
+        // and one that does is listed in the bucket of the point (its
+        // box holds the point, see `confirms`).
+        let mut count = 0;
+        for k in near_in_order(i, j, n) {
+            if indexed[k].as_ref().is_some_and(|c| confirms(c, p, tol)) {
+                count += 1;
+                if count >= need {
+                    return true;
+                }
+            }
         }
         let x = buckets.cell(p.x, buckets.origin.x, buckets.nx);
         let y = buckets.cell(p.y, buckets.origin.y, buckets.ny);
@@ -472,12 +599,7 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
             if k == i || k == j || !ring.may_hold(p) {
                 continue;
             }
-            let Some(c) = &indexed[k] else { continue };
-            if p.x < c.min.x || p.x > c.max.x || p.y < c.min.y || p.y > c.max.y {
-                continue;
-            }
-            let r = &c.reading;
-            if ((p - r.sensor).norm() - r.range).abs() <= tol && r.sees(&c.dir, c.cos_half, p) {
+            if indexed[k].as_ref().is_some_and(|c| confirms(c, p, tol)) {
                 count += 1;
                 if count >= need {
                     return true;
@@ -494,16 +616,26 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
             partners.clear();
             let reach = Vector2::new(max_baseline, max_baseline);
             let s = a.reading.sensor;
+            let query = Sited::of(a);
             let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     // Each reading is listed once, and the pairs are
                     // taken from their first reading: those after `i`.
-                    let list = near.at(x, y);
+                    let at = near.span(x, y);
+                    let list = &near.items[at.clone()];
                     let after = list.partition_point(|&j| j as usize <= i);
-                    for &j in &list[after..] {
-                        let ju = j as usize;
-                        let Some(b) = &indexed[ju] else { continue };
+                    for (&j, site) in list[after..].iter().zip(&sited[at][after..]) {
+                        if !boxes_meet(&site.bounds, &query.bounds) {
+                            continue;
+                        }
+                        let baseline2 = (site.sensor - s).norm_squared();
+                        if !(baseline2 > 0.0 && baseline2 <= max_baseline2) {
+                            continue;
+                        }
+                        let Some(b) = &indexed[j as usize] else {
+                            continue;
+                        };
                         if a.min.x > b.max.x
                             || b.min.x > a.max.x
                             || a.min.y > b.max.y
@@ -511,10 +643,7 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
                         {
                             continue;
                         }
-                        let baseline2 = (b.reading.sensor - a.reading.sensor).norm_squared();
-                        if baseline2 > 0.0 && baseline2 <= max_baseline2 {
-                            partners.push(j);
-                        }
+                        partners.push(j);
                     }
                 }
             }
@@ -532,6 +661,11 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
                 let ju = j as usize;
                 let Some(b) = &indexed[ju] else { continue };
                 let (ra, rb) = (&a.reading, &b.reading);
+                let d2 = (rb.sensor - ra.sensor).norm_squared();
+                let gap = (ra.range * ra.range + rb.range * rb.range - d2).abs();
+                if gap > 2.0 * ra.range * rb.range * cos_pre {
+                    continue;
+                }
                 let (pts, m) =
                     crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
                 for p in &pts[..m] {
@@ -822,6 +956,75 @@ mod tests {
         bad.path_length = 0.05;
         assert!(Reading::from_echo(&bad).is_err());
         assert_eq!(readings_of(&[e, bad, mono]).len(), 2);
+    }
+
+    #[test]
+    fn the_readings_near_in_order_are_each_reading_within_reach_of_the_pair_once() {
+        let mut rng = crate::test_rng::Lcg(7);
+        for _ in 0..2000 {
+            let n = 1 + (rng.unit() * 40.0) as usize;
+            let i = (rng.unit() * n as f64) as usize % n;
+            let j = (i + (rng.unit() * 12.0) as usize).min(n - 1);
+            if j == i {
+                continue;
+            }
+            let got: Vec<usize> = near_in_order(i, j, n).collect();
+            let want: Vec<usize> = (0..n)
+                .filter(|&k| k != i && k != j)
+                .filter(|&k| k.abs_diff(i) <= NEAR_IN_ORDER || k.abs_diff(j) <= NEAR_IN_ORDER)
+                .collect();
+            assert_eq!(got, want, "i {i} j {j} n {n}");
+        }
+    }
+
+    #[test]
+    fn readings_in_a_robots_order_give_the_rules_points_whoever_confirms_them() {
+        // Two passes along a wall at y = 1 with a post at (0.9, 0.55) in
+        // front of it, three sensors a pose aimed left, ahead and right,
+        // readings in the order they are taken, ranges noisy by up to
+        // 1 cm: the neighbours in order confirm most hypotheses, the
+        // bucket the rest. Angles down to where the pairs' prefilter is
+        // off, and confirmations from those a window holds to more.
+        let mut rng = crate::test_rng::Lcg(23);
+        let post = Point2::new(0.9, 0.55);
+        let mut readings = Vec::new();
+        for pass in 0..2 {
+            for k in 0..90 {
+                let at = Point2::new(0.02 * k as f64 + 0.007 * pass as f64, 0.1 * pass as f64);
+                for aim in [-0.4_f64, 0.0, 0.4] {
+                    let bearing = std::f64::consts::FRAC_PI_2 + aim;
+                    let to_post = post - at;
+                    let range = if (to_post.y.atan2(to_post.x) - bearing).abs() < BEAM {
+                        to_post.norm()
+                    } else {
+                        (1.0 - at.y) / bearing.sin().max(0.5)
+                    };
+                    readings.push(Reading {
+                        sensor: at,
+                        bearing,
+                        half_beamwidth: BEAM,
+                        range: range + 0.02 * (rng.unit() - 0.5),
+                    });
+                }
+            }
+        }
+        for (angle_deg, min_confirmations) in
+            [(10.0, 2), (10.0, 1), (3.0, 5), (30.0, 12), (1e-7, 2)]
+        {
+            let params = TbfParams {
+                min_crossing_angle: f64::to_radians(angle_deg),
+                min_confirmations,
+                max_partners: None,
+                ..TbfParams::default()
+            };
+            let want = brute_force(&readings, &params);
+            assert!(want.len() > 50, "{} points for {params:?}", want.len());
+            assert_eq!(
+                sorted_bits(&points(&readings, &params)),
+                sorted_bits(&want),
+                "{params:?}"
+            );
+        }
     }
 
     #[test]
