@@ -22,9 +22,10 @@
 //!   to the foci, or to the centre, equal to its value on the curve:
 //!   square roots and no trigonometry a step), and dropped when it is
 //!   clearly below the angle (by a millionth) or outside a span (by
-//!   `1e-7` rad), far more than the two refinements of a crossing differ
-//!   (`1e-12`): on the office floor below, 22 of its 39 M refinements
-//!   were of such crossings. The parametric refinement still gives the
+//!   `1e-6` rad, tested with a dot product against the span's middle
+//!   direction, no arc tangent), far more than the two refinements of a
+//!   crossing differ (`1e-12`): on the office floor below, 22 of its
+//!   39 M refinements were of such crossings. The parametric refinement still gives the
 //!   parameters of those kept, so the points keep their bits (the
 //!   plane's own parameters differ by about `1e-12`, which moved a
 //!   wall's point across a cell edge in the thesis's room 1). A crossing
@@ -342,6 +343,61 @@ struct Prepared {
     /// How far the stand-in circle may stray from the arc, for the
     /// prefilter's angle margin ([`StandIn`]).
     stand_in: StandIn,
+    /// The span as the look in the plane tests it ([`SpanScreen`]).
+    screen: SpanScreen,
+}
+
+/// An arc's span as [`clearly_dropped`] tests it, without an arc tangent:
+/// a point's parameter is `axis + atan2(y / b, x / a)` in the frame of the
+/// axis, so it lies in the span when the vector `(x / a, y / b)` is within
+/// the half-span of the span's middle direction `mid`. `cos_reach` is the
+/// cosine of the half-span widened by [`SCREEN_SPAN`], or `-2` where that
+/// reaches all around.
+#[derive(Debug, Clone, Copy)]
+struct SpanScreen {
+    mid: Vector2,
+    cos_reach: f64,
+}
+
+/// How far outside a span, radians, [`locate`]'s crossing must lie to be
+/// dropped before the parametric refinement: far more than the two
+/// refinements of a crossing differ (about `1e-12`), and than the rounding
+/// of [`SpanScreen::clearly_outside`]'s cosine and products (under `1e-8`
+/// rad even where the half-span is near zero).
+const SCREEN_SPAN: f64 = 1e-6;
+
+impl SpanScreen {
+    fn of(arc: &Arc) -> SpanScreen {
+        let half = (arc.end - arc.start) / 2.0 + SCREEN_SPAN;
+        let (s, c) = ((arc.start + arc.end) / 2.0 - arc.axis).sin_cos();
+        SpanScreen {
+            mid: Vector2::new(c, s),
+            cos_reach: if half >= std::f64::consts::PI {
+                -2.0
+            } else {
+                half.cos()
+            },
+        }
+    }
+
+    /// Whether `x`'s parameter on `p` is clearly outside its span: its
+    /// angle from the middle direction more than the widened half-span
+    /// (`dot < |v| cos_reach`, squared with the signs kept apart). False
+    /// at the centre or for values that are not finite.
+    #[inline]
+    fn clearly_outside(p: &Prepared, x: &Point2) -> bool {
+        let (s, c) = (p.axis_sin, p.axis_cos);
+        let d = x - p.arc.centre;
+        let v = Vector2::new((c * d.x + s * d.y) / p.arc.a, (c * d.y - s * d.x) / p.arc.b);
+        let SpanScreen { mid, cos_reach: k } = p.screen;
+        let dot = v.dot(&mid);
+        let (dot2, reach2) = (dot * dot, v.norm_squared() * k * k);
+        if k >= 0.0 {
+            dot < 0.0 || dot2 < reach2
+        } else {
+            k > -1.5 && dot < 0.0 && dot2 > reach2
+        }
+    }
 }
 
 /// The circle that stands in for an arc while looking for candidates,
@@ -496,6 +552,7 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
         axis_cos,
         focus,
         stand_in: StandIn::of(arc, span, exact_circle, circle_radius),
+        screen: SpanScreen::of(arc),
     })
 }
 
@@ -636,11 +693,6 @@ fn locate(a: &Prepared, b: &Prepared, mut x: Point2) -> Option<(Point2, Vector2,
     None
 }
 
-/// How far outside a span, radians, [`locate`]'s crossing must lie to be
-/// dropped before the parametric refinement: far more than the two
-/// refinements of a crossing differ (about `1e-12`).
-const CLEAR_SPAN: f64 = 1e-7;
-
 /// Whether the crossing near `p` of `a` and `b` is clearly not kept: found
 /// by [`locate`] in the plane, and there clearly below the angle or outside
 /// a span. `false` where `locate` finds nothing (the refinement decides).
@@ -649,7 +701,7 @@ fn clearly_dropped(a: &Prepared, b: &Prepared, p: Point2, th: &Threshold) -> boo
     let Some((x, u, v)) = locate(a, b, p) else {
         return false;
     };
-    let out = |q: &Prepared| in_span_within(&q.arc, parameter_of(q, &x), CLEAR_SPAN).is_none();
+    let out = |q: &Prepared| SpanScreen::clearly_outside(q, &x);
     th.clearly_below(&u, &v) || out(a) || out(b)
 }
 
@@ -1995,6 +2047,62 @@ mod tests {
         }
         assert!(kept > 200, "{kept}");
         assert!(dropped > 1000, "{dropped}");
+    }
+
+    #[test]
+    fn the_span_screen_says_outside_only_where_the_parameter_is() {
+        // Circles and ellipses, half-spans from a microradian to all
+        // around, points at every angle and near both ends (within a few
+        // screens' margins), nearer and farther than the curve.
+        let mut rng = crate::test_rng::Lcg(5);
+        let mut outside = 0;
+        for k in 0..3000 {
+            let a = 0.2 + 3.0 * rng.unit();
+            let b = if k % 2 == 0 {
+                a
+            } else {
+                a * (0.5 + rng.unit())
+            };
+            let half = [1e-6, 0.01, 0.3, 1.6, 3.0, 3.2][k % 6] * (0.5 + rng.unit());
+            let start = 20.0 * (rng.unit() - 0.5);
+            let arc = Arc {
+                centre: Point2::new(10.0 * rng.unit(), -5.0 * rng.unit()),
+                a,
+                b,
+                axis: 7.0 * (rng.unit() - 0.5),
+                start,
+                end: start + 2.0 * half,
+            };
+            let Some(p) = prepare(&arc) else { continue };
+            for n in 0..40 {
+                let t = match n % 4 {
+                    0 => 20.0 * (rng.unit() - 0.5),
+                    1 => arc.start - 5.0 * SCREEN_SPAN * rng.unit(),
+                    2 => arc.end + 5.0 * SCREEN_SPAN * rng.unit(),
+                    _ => arc.end + 1e-3 * rng.unit(),
+                };
+                let x = arc.centre + (arc.point_at(t) - arc.centre) * (0.3 + 1.4 * rng.unit());
+                let param = parameter_of(&p, &x);
+                if SpanScreen::clearly_outside(&p, &x) {
+                    outside += 1;
+                    assert!(
+                        in_span_within(&arc, param, SCREEN_SPAN / 2.0).is_none(),
+                        "arc {k}: {x:?} at {param}, span {} to {}",
+                        arc.start,
+                        arc.end
+                    );
+                } else if 2.0 * half + 4.0 * SCREEN_SPAN < TAU {
+                    // What is kept is within the margin, and a bit more.
+                    assert!(
+                        in_span_within(&arc, param, 2.0 * SCREEN_SPAN).is_some(),
+                        "arc {k}: {x:?} at {param} kept, span {} to {}",
+                        arc.start,
+                        arc.end
+                    );
+                }
+            }
+        }
+        assert!(outside > 20_000, "{outside}");
     }
 
     /// The stand-in margins hold with their factor of two to spare: where
