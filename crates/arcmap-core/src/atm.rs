@@ -209,7 +209,7 @@
 //! ([`dilate_for_scoring`]).
 
 use crate::arc::Arc;
-use crate::geometry::{f32_down, f32_up, Point2, Vector2};
+use crate::geometry::{boxes_meet, f32_box, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
@@ -1044,12 +1044,7 @@ impl Entry {
         Entry {
             centre: p.circle.centre,
             radius: p.circle.radius,
-            bounds: [
-                f32_down(p.min.x),
-                f32_down(p.min.y),
-                f32_up(p.max.x),
-                f32_up(p.max.y),
-            ],
+            bounds: f32_box(&p.min, &p.max),
             index,
             stand_in: p.stand_in,
         }
@@ -1084,13 +1079,6 @@ impl Entry {
 /// there, each pair once, with no list of the arcs seen.
 #[derive(Debug, Clone, Default)]
 struct Lists([List; 4]);
-
-/// Whether two boxes (min x, min y, max x, max y) overlap; all four
-/// comparisons, no branch (see [`Entry::may_pair`]).
-#[inline]
-fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
-    (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
-}
 
 /// Entries of a list per run box ([`List::runs`]).
 const RUN: usize = 16;

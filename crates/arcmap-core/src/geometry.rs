@@ -122,6 +122,26 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// The box from `min` to `max` as (min x, min y, max x, max y) in `f32`,
+/// rounded outwards: it meets another box so rounded wherever the exact
+/// boxes meet (ATM's and TBF's list entries).
+pub(crate) fn f32_box(min: &Point2, max: &Point2) -> [f32; 4] {
+    [
+        f32_down(min.x),
+        f32_down(min.y),
+        f32_up(max.x),
+        f32_up(max.y),
+    ]
+}
+
+/// Whether two boxes (min x, min y, max x, max y) overlap; all four
+/// comparisons, no branch (most list entries fail one test or another, too
+/// unpredictably for a branch each).
+#[inline]
+pub(crate) fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
+    (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
+}
+
 /// `v` as the nearest `f32` at or above it: for bounds kept in `f32` that
 /// must not shrink (ATM's and TBF's list entries).
 pub(crate) fn f32_up(v: f64) -> f32 {

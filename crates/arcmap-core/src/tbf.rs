@@ -90,7 +90,7 @@
 //!
 //! TBF's method time there (`arcmap process -m tbf --resolution 0.02` of
 //! the 1.05 M log, the report's `cpu_ms`), old and new binaries
-//! alternately: 3.4-3.9 s before, 2.0-2.5 s after; the peak memory 30 MB
+//! alternately: 3.5-3.9 s before, 2.2-2.5 s after; the peak memory 25 MB
 //! more. Where the same places are
 //! measured again and again, most of the readings whose boxes overlap come
 //! from sensors too far apart to pair (on a 50 m floor at 1 M echoes, 4 %
@@ -121,7 +121,7 @@
 //! ```
 
 use crate::echo::{Echo, EchoError};
-use crate::geometry::{f32_down, f32_up, Point2, Vector2};
+use crate::geometry::{boxes_meet, f32_box, f32_down, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::BinaryMap;
 use rayon::prelude::*;
@@ -452,20 +452,9 @@ impl Sited {
     fn of(c: &Indexed) -> Sited {
         Sited {
             sensor: c.reading.sensor,
-            bounds: [
-                f32_down(c.min.x),
-                f32_down(c.min.y),
-                f32_up(c.max.x),
-                f32_up(c.max.y),
-            ],
+            bounds: f32_box(&c.min, &c.max),
         }
     }
-}
-
-/// Whether two boxes (min x, min y, max x, max y) overlap.
-#[inline]
-fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
-    (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
 }
 
 /// Whether the reading `c` confirms the point `p` (rule 3): `p` inside
