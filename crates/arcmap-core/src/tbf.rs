@@ -74,7 +74,7 @@
 //! where 488 M sensor-grid entries are read for 71 M pairs, whose 135 M
 //! crossings give 5.8 M hypotheses, all but one confirmed):
 //! - **Confirmations from the neighbours first.** The readings within
-//!   [`NEAR_IN_ORDER`] places of the pair's two in input order (the same
+//!   4 places of the pair's two in input order (the same
 //!   pose's other firings and the poses before and after) are tested
 //!   first; they hold the confirmations of 98.8 % of the hypotheses there.
 //!   Only where they are too few is the bucket counted, from zero. Both
