@@ -25,8 +25,9 @@
 //!   `1e-6` rad, tested with a dot product against the span's middle
 //!   direction, no arc tangent), far more than the two refinements of a
 //!   crossing differ (`1e-12`): on the office floor below, 22 of its
-//!   39 M refinements were of such crossings. The parametric refinement still gives the
-//!   parameters of those kept, so the points keep their bits (the
+//!   39 M refinements were of such crossings. The parametric refinement
+//!   still gives the parameters of those kept, so the points keep their
+//!   bits (the
 //!   plane's own parameters differ by about `1e-12`, which moved a
 //!   wall's point across a cell edge in the thesis's room 1). A crossing
 //!   that the circles miss while the exact arcs have it is a near-tangent
@@ -209,7 +210,9 @@
 //! ([`dilate_for_scoring`]).
 
 use crate::arc::Arc;
-use crate::geometry::{boxes_meet, f32_box, f32_up, Point2, Vector2};
+use crate::geometry::{
+    boxes_meet, circles_gap, circles_may_cross, f32_box, f32_up, Point2, Vector2,
+};
 use crate::grid::GridSpec;
 use crate::map::{BinaryMap, Map, Occupancy};
 use rayon::prelude::*;
@@ -837,26 +840,6 @@ impl Threshold {
 #[inline]
 fn cross_dot(u: &Vector2, v: &Vector2) -> (f64, f64) {
     ((u.x * v.y - u.y * v.x).abs(), u.dot(v).abs())
-}
-
-/// Whether circles about `ca` and `cb` of radii `ra` and `rb` cross (if at
-/// all) at an angle whose cosine is at most `cos_min`: they cross at the
-/// same angle at both points, the angle between the radii there, whose
-/// cosine is `(ra^2 + rb^2 - d^2) / (2 ra rb)`. No square root; `|cos| >
-/// 1` is no crossing.
-#[inline]
-fn circles_may_cross(ca: Point2, ra: f64, cb: Point2, rb: f64, cos_min: f64) -> bool {
-    let (gap, scale) = circles_gap(ca, ra, cb, rb);
-    gap <= scale * cos_min
-}
-
-/// `|ra^2 + rb^2 - d^2|` and `2 ra rb` of two circles: they cross at an
-/// angle whose cosine is at most `c` when the first is at most `c` times
-/// the second ([`circles_may_cross`]).
-#[inline]
-fn circles_gap(ca: Point2, ra: f64, cb: Point2, rb: f64) -> (f64, f64) {
-    let d2 = (ca - cb).norm_squared();
-    ((ra * ra + rb * rb - d2).abs(), 2.0 * ra * rb)
 }
 
 /// The stand-in circles' crossings that may be transversal crossings of

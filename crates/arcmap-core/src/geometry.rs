@@ -122,6 +122,26 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// Whether circles about `ca` and `cb` of radii `ra` and `rb` cross (if at
+/// all) at an angle whose cosine is at most `cos_min`: they cross at the
+/// same angle at both points, the angle between the radii there, whose
+/// cosine is `(ra^2 + rb^2 - d^2) / (2 ra rb)`. No square root; `|cos| >
+/// 1` is no crossing (ATM's stand-in circles, TBF's range circles).
+#[inline]
+pub(crate) fn circles_may_cross(ca: Point2, ra: f64, cb: Point2, rb: f64, cos_min: f64) -> bool {
+    let (gap, scale) = circles_gap(ca, ra, cb, rb);
+    gap <= scale * cos_min
+}
+
+/// `|ra^2 + rb^2 - d^2|` and `2 ra rb` of two circles: they cross at an
+/// angle whose cosine is at most `c` when the first is at most `c` times
+/// the second ([`circles_may_cross`]).
+#[inline]
+pub(crate) fn circles_gap(ca: Point2, ra: f64, cb: Point2, rb: f64) -> (f64, f64) {
+    let d2 = (ca - cb).norm_squared();
+    ((ra * ra + rb * rb - d2).abs(), 2.0 * ra * rb)
+}
+
 /// The box from `min` to `max` as (min x, min y, max x, max y) in `f32`,
 /// rounded outwards: it meets another box so rounded wherever the exact
 /// boxes meet (ATM's and TBF's list entries).

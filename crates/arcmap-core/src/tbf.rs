@@ -68,17 +68,27 @@
 //! 691 M read its reading for a box test that half passed (TBF's method
 //! time there 4.2-5.3 s before, 3.6-4.2 s after, side by side; one
 //! thread, 8.0-9.0 s and 6.5-8.0 s). The memory is 66 MB more there.
-//! Both grids have at most 16 buckets a reading.
+//! Both grids have at most 16 buckets a reading. Where the same places are
+//! measured again and again, most of the readings whose boxes overlap come
+//! from sensors too far apart to pair (on a 50 m floor at 1 M echoes, 4 %
+//! of them passed): looking them up by box instead took TBF 11.6 s there,
+//! by sensor 5.2 s. The work is linear in the readings for a bounded
+//! density of readings per area; beyond that, [`TbfParams::max_partners`]
+//! caps the partners of each
+//! reading (an even subsample in input order), so that the pairs stay
+//! linear in the readings. Pairs are formed in parallel over the first
+//! reading and collected in reading order, so the points do not depend on
+//! the thread count.
 //!
 //! Three shortcuts change no point (stop 24 of issue 8, on that floor,
 //! where 488 M sensor-grid entries are read for 71 M pairs, whose 135 M
 //! crossings give 5.8 M hypotheses, all but one confirmed):
 //! - **Confirmations from the neighbours first.** The readings within
-//!   4 places of the pair's two in input order (the same
-//!   pose's other firings and the poses before and after) are tested
-//!   first; they hold the confirmations of 98.8 % of the hypotheses there.
-//!   Only where they are too few is the bucket counted, from zero. Both
-//!   count the readings that pass the rule, so the answer is the same.
+//!   4 places of the pair's two in input order (the same pose's other
+//!   firings and the poses before and after) are tested first; they hold
+//!   the confirmations of 98.8 % of the hypotheses there. Only where they
+//!   are too few is the bucket counted, from zero. Both count the
+//!   readings that pass the rule, so the answer is the same.
 //! - **The sensor grid's entries carry what the partner search tests
 //!   first**, the sensor and the box in `f32` rounded outwards (32 bytes
 //!   an entry), so that it reads them in order instead of each reading.
@@ -91,17 +101,7 @@
 //! TBF's method time there (`arcmap process -m tbf --resolution 0.02` of
 //! the 1.05 M log, the report's `cpu_ms`), old and new binaries
 //! alternately: 3.5-3.9 s before, 2.2-2.5 s after; the peak memory 25 MB
-//! more. Where the same places are
-//! measured again and again, most of the readings whose boxes overlap come
-//! from sensors too far apart to pair (on a 50 m floor at 1 M echoes, 4 %
-//! of them passed): looking them up by box instead took TBF 11.6 s there,
-//! by sensor 5.2 s. The work is linear in the readings for a bounded
-//! density of readings per area; beyond that, [`TbfParams::max_partners`]
-//! caps the partners of each
-//! reading (an even subsample in input order), so that the pairs stay
-//! linear in the readings. Pairs are formed in parallel over the first
-//! reading and collected in reading order, so the points do not depend on
-//! the thread count.
+//! more.
 //!
 //! ```
 //! use arcmap_core::tbf::{self, Reading, TbfParams};
@@ -121,7 +121,7 @@
 //! ```
 
 use crate::echo::{Echo, EchoError};
-use crate::geometry::{boxes_meet, f32_box, f32_down, f32_up, Point2, Vector2};
+use crate::geometry::{boxes_meet, circles_may_cross, f32_box, f32_down, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::BinaryMap;
 use rayon::prelude::*;
@@ -650,9 +650,7 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
                 let ju = j as usize;
                 let Some(b) = &indexed[ju] else { continue };
                 let (ra, rb) = (&a.reading, &b.reading);
-                let d2 = (rb.sensor - ra.sensor).norm_squared();
-                let gap = (ra.range * ra.range + rb.range * rb.range - d2).abs();
-                if gap > 2.0 * ra.range * rb.range * cos_pre {
+                if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
                     continue;
                 }
                 let (pts, m) =
