@@ -21,7 +21,13 @@
 //!    far side (`i` when crossing line `i` upwards, `i - 1` downwards), so
 //!    the walk SETS the column or row at every crossing rather than
 //!    stepping it: a rounding error in one crossing cannot make the walk
-//!    drift by a cell for the rest of the arc.
+//!    drift by a cell for the rest of the arc. The merge needs the exact
+//!    parameters (libm's `acos`) only where an x and a y crossing nearly
+//!    coincide: it compares polynomial ones, within 2e-9 rad of them, and
+//!    computes the exact pair where two lie within 1e-6 rad. The cells are
+//!    those of the exact parameters, bit for bit; `acos` was a sixth of
+//!    drawing a floor's arcs, and the merge's branch on which line comes
+//!    next mispredicted a cell in seven (now branch-free selects).
 //! 3. Consecutive cells therefore differ by one grid-line crossing: they are
 //!    4-neighbours, or diagonal neighbours where the arc passes within
 //!    rounding distance of a cell corner. The output is 4-connected (hence
@@ -47,7 +53,7 @@
 use crate::arc::Arc;
 use crate::grid::GridSpec;
 use std::cell::RefCell;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// Radius of curvature, in cells, from which the short look-back of step 4
 /// in the module docs is enough to keep every cell unique.
@@ -56,19 +62,96 @@ pub const SHORT_REVISIT_RADIUS: f64 = 4.0;
 /// How many of the most recent cells are compared against a new one.
 const LOOK_BACK: usize = 8;
 
-/// A grid-line crossing: the arc parameter, and the column (or row) of the
-/// cell the arc enters.
+/// A grid-line crossing: the arc parameter, as [`fast_acos`] gives it
+/// (within [`ACOS_ERROR`] of the exact value, plus the sum's rounding;
+/// [`Sinusoid::exact`] gives that), and the column (or row) of the cell the
+/// arc enters.
 #[derive(Debug, Clone, Copy)]
 struct Crossing {
     s: f64,
     cell: i64,
 }
 
+/// The end of a list of crossings: a crossing at infinity (exactly).
+const END: Crossing = Crossing {
+    s: f64::INFINITY,
+    cell: 0,
+};
+
+/// A stretch where one coordinate is monotone (see [`Sinusoid::crossings`]):
+/// its crossings, from the `first`-th of the list on, are
+/// `clamp(base + acos(+-u), a, b)`.
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    base: f64,
+    a: f64,
+    b: f64,
+    falling: bool,
+    first: usize,
+}
+
+/// The pieces of one coordinate's crossings.
+type Pieces = Vec<Piece>;
+
+/// Largest difference between [`fast_acos`] and `f64::acos` on `[-1, 1]`
+/// (`fast_acos_is_within_its_error_of_acos` checks it densely; the fit's
+/// error is under 1e-9).
+const ACOS_ERROR: f64 = 2e-9;
+
+/// Two crossings whose fast parameters are further apart than this are in
+/// the order of their exact ones, and not equal; closer ones are compared
+/// by their exact parameters. Parameters stay below 100 pi (see
+/// `CellCurve::of`), where the sums round by under 1e-13: the margin is
+/// some 250 times the error of both.
+const TIE: f64 = 1e-6;
+const _: () = assert!(TIE > 2.0 * (ACOS_ERROR + 1e-13) * 100.0);
+
+/// `acos` within [`ACOS_ERROR`], some three times cheaper than libm's: the
+/// order of crossings needs their exact parameters only where two are
+/// nearly equal (a few in 10^5), and it is the rasterizer's main cost.
+/// `acos(u) = pi/2 - asin(u)` for `|u| <= 1/2`, else
+/// `2 asin(sqrt((1 - |u|) / 2))` (from pi for `u < 0`), with `asin` a
+/// degree-13 odd polynomial fitted on `[0, 1/2]` (Chebyshev nodes).
+#[inline(always)]
+fn fast_acos(u: f64) -> f64 {
+    #[inline(always)]
+    fn asin_small(x: f64) -> f64 {
+        let z = x * x;
+        let p = 0.166_666_663_167_636_04
+            + z * (0.075_000_987_627_261_28
+                + z * (0.044_598_032_229_657_06
+                    + z * (0.031_116_156_438_679_553
+                        + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
+        x + x * z * p
+    }
+    if u.abs() <= 0.5 {
+        FRAC_PI_2 - asin_small(u)
+    } else if u > 0.0 {
+        2.0 * asin_small(((1.0 - u) * 0.5).sqrt())
+    } else {
+        PI - 2.0 * asin_small(((1.0 + u) * 0.5).sqrt())
+    }
+}
+
+/// The crossings and pieces of both coordinates.
+struct Buffers {
+    xs: Vec<Crossing>,
+    ys: Vec<Crossing>,
+    x_pieces: Pieces,
+    y_pieces: Pieces,
+}
+
 thread_local! {
     /// Reused crossing buffers (x and y), so drawing allocates nothing once
     /// warm (the vote grid draws thousands of arcs per map).
-    static CROSSINGS: RefCell<(Vec<Crossing>, Vec<Crossing>)> =
-        const { RefCell::new((Vec::new(), Vec::new())) };
+    static CROSSINGS: RefCell<Buffers> = const {
+        RefCell::new(Buffers {
+            xs: Vec::new(),
+            ys: Vec::new(),
+            x_pieces: Vec::new(),
+            y_pieces: Vec::new(),
+        })
+    };
 }
 
 /// `floor` as an integer without a libm call (baseline x86-64 has no
@@ -128,8 +211,17 @@ impl Sinusoid {
     }
 
     /// Appends, in increasing parameter, every crossing over `[s0, s1]` of an
-    /// integer line `0..=max_line`, with the cell coordinate entered.
-    fn crossings(&self, s0: f64, s1: f64, max_line: i64, out: &mut Vec<Crossing>) {
+    /// integer line `0..=max_line`, with the cell coordinate entered, and
+    /// their pieces to `pieces`. Their parameters are [`fast_acos`]'s; see
+    /// [`Sinusoid::exact`].
+    fn crossings(
+        &self,
+        s0: f64,
+        s1: f64,
+        max_line: i64,
+        out: &mut Vec<Crossing>,
+        pieces: &mut Pieces,
+    ) {
         if self.r.is_nan() || self.r <= 0.0 {
             return;
         }
@@ -142,14 +234,22 @@ impl Sinusoid {
             let end = base + PI;
             let b = end.min(s1);
             let (va, vb) = (self.value(a), self.value(b));
-            if k.rem_euclid(2) == 0 {
+            let falling = k.rem_euclid(2) == 0;
+            pieces.push(Piece {
+                base,
+                a,
+                b,
+                falling,
+                first: out.len(),
+            });
+            let crossing = |s: f64, cell: i64| Crossing { s, cell };
+            if falling {
                 // Falling: lines in (vb, va], met from the top; entering i - 1.
                 let hi = floor_i64(va).min(max_line);
                 let lo = (floor_i64(vb) + 1).max(0);
                 for line in (lo..=hi).rev() {
                     let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    let s = (base + u.acos()).clamp(a, b);
-                    out.push(Crossing { s, cell: line - 1 });
+                    out.push(crossing((base + fast_acos(u)).clamp(a, b), line - 1));
                 }
             } else {
                 // Rising: lines in (va, vb], met from the bottom; entering i.
@@ -157,8 +257,7 @@ impl Sinusoid {
                 let hi = floor_i64(vb).min(max_line);
                 for line in lo..=hi {
                     let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    let s = (base + (-u).acos()).clamp(a, b);
-                    out.push(Crossing { s, cell: line });
+                    out.push(crossing((base + fast_acos(-u)).clamp(a, b), line));
                 }
             }
             if end >= s1 {
@@ -167,6 +266,22 @@ impl Sinusoid {
             a = end;
             k += 1;
         }
+    }
+
+    /// The exact parameter of `crossings[k]` (of [`Sinusoid::crossings`],
+    /// with `pieces`, and [`END`] last): libm's `acos` of its line, the
+    /// value the rasterizer has always ordered crossings by.
+    #[inline(never)]
+    fn exact(&self, crossings: &[Crossing], pieces: &[Piece], k: usize) -> f64 {
+        if k + 1 == crossings.len() {
+            return END.s;
+        }
+        let p = pieces[pieces.partition_point(|p| p.first <= k) - 1];
+        let line = crossings[k].cell + i64::from(p.falling);
+        let inv_r = 1.0 / self.r;
+        let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
+        let acos = if p.falling { u.acos() } else { (-u).acos() };
+        (p.base + acos).clamp(p.a, p.b)
     }
 }
 
@@ -272,6 +387,14 @@ impl NewCells {
 /// assert!(cells.len() > 95 && cells.len() < 105);
 /// ```
 pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
+    rasterize_arc_tied(arc, spec, out, TIE);
+}
+
+/// [`rasterize_arc`], with crossings whose fast parameters lie within `tie`
+/// of each other compared exactly (`f64::INFINITY`: every one, the
+/// rasterizer before [`fast_acos`], which the tests compare against).
+#[inline(always)]
+fn rasterize_arc_tied(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>, tie: f64) {
     if !arc.is_well_formed() {
         return;
     }
@@ -285,11 +408,18 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
 
     let first_new = out.len();
     CROSSINGS.with(|buf| {
-        let (xs, ys) = &mut *buf.borrow_mut();
+        let Buffers {
+            xs,
+            ys,
+            x_pieces,
+            y_pieces,
+        } = &mut *buf.borrow_mut();
         xs.clear();
         ys.clear();
-        sx.crossings(s0, s1, spec.width as i64, xs);
-        sy.crossings(s0, s1, spec.height as i64, ys);
+        x_pieces.clear();
+        y_pieces.clear();
+        sx.crossings(s0, s1, spec.width as i64, xs, x_pieces);
+        sy.crossings(s0, s1, spec.height as i64, ys, y_pieces);
 
         // The start cell, from the same sinusoids the crossings come from.
         let mut col = floor_i64(sx.value(s0));
@@ -299,30 +429,49 @@ pub fn rasterize_arc(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>) {
         // Each list ends in a crossing at infinity, so the heads always
         // exist: the earlier head is the next crossing, and the walk ends
         // when both are at infinity (the arc's own are finite).
-        const END: Crossing = Crossing {
-            s: f64::INFINITY,
-            cell: 0,
-        };
         xs.push(END);
         ys.push(END);
+        // Exactly as by the exact parameters: fast ones decide where they
+        // are further apart than `tie` (an infinite one is further from
+        // any finite one; two infinite ones differ by NaN, so are exact).
+        let x_exact = |k: usize| sx.exact(xs, x_pieces, k);
+        let y_exact = |k: usize| sy.exact(ys, y_pieces, k);
         let (mut i, mut j) = (0, 0);
         loop {
             let (x, y) = (xs[i].s, ys[j].s);
-            let s = if x <= y {
-                if x == f64::INFINITY {
-                    break;
-                }
-                col = xs[i].cell;
-                i += 1;
-                x
+            let x_first = if (x - y).abs() > tie {
+                x < y
             } else {
-                row = ys[j].cell;
-                j += 1;
-                y
+                x_exact(i) <= y_exact(j)
             };
+            if x_first && x == f64::INFINITY {
+                break;
+            }
+            // The step without branches: which line comes next is as good
+            // as random.
+            let (x_cell, y_cell) = (xs[i].cell, ys[j].cell);
+            col = std::hint::select_unpredictable(x_first, x_cell, col);
+            row = std::hint::select_unpredictable(x_first, row, y_cell);
+            // The step's parameter where the fast ones decided; where they
+            // did not, the other head lies within `tie` of it, so `same`
+            // below compares exactly.
+            let s = x.min(y);
+            let (at_x, at_y) = (i, j);
+            i += usize::from(x_first);
+            j += usize::from(!x_first);
             // Crossings at the same parameter (through a grid corner) are
             // one step: the side cells are only touched at a point.
-            if xs[i].s.min(ys[j].s) != s {
+            let same = if (xs[i].s - s).abs() > tie && (ys[j].s - s).abs() > tie {
+                false
+            } else {
+                let s = if x_first {
+                    x_exact(at_x)
+                } else {
+                    y_exact(at_y)
+                };
+                x_exact(i).min(y_exact(j)) == s
+            };
+            if !same {
                 cells.push(col, row, out);
             }
         }
@@ -842,6 +991,81 @@ mod tests {
             if r >= 0.05 {
                 check_path(&cells, &g);
             }
+        }
+    }
+
+    #[test]
+    fn fast_acos_is_within_its_error_of_acos() {
+        let at = |u: f64| {
+            let err = (fast_acos(u) - u.acos()).abs();
+            assert!(err <= ACOS_ERROR, "fast_acos({u:e}) is {err:e} off");
+        };
+        // Densely over [-1, 1], both sides of the branch at 1/2, and up to
+        // the ends, where acos has its square-root corner.
+        let n = 2_000_000;
+        for k in 0..=n {
+            at(-1.0 + 2.0 * k as f64 / n as f64);
+        }
+        for k in 1..=52 {
+            let near = 2f64.powi(-k);
+            for u in [1.0 - near, -1.0 + near, 0.5 - near, 0.5 + near] {
+                at(u);
+                at(-u);
+            }
+        }
+    }
+
+    #[test]
+    fn the_fast_parameters_give_the_exact_walks_cells() {
+        let check = |arc: &Arc, g: &GridSpec| {
+            let (mut fast, mut exact) = (Vec::new(), Vec::new());
+            rasterize_arc_tied(arc, g, &mut fast, TIE);
+            rasterize_arc_tied(arc, g, &mut exact, f64::INFINITY);
+            assert_eq!(fast, exact, "{arc:?}");
+        };
+        // Through grid corners, where an x and a y crossing share their
+        // parameter or nearly: circles about lattice points with
+        // Pythagorean radii (on 1 m cells, so the corners are exact), whole
+        // and in parts beginning on a corner or a line.
+        let unit = GridSpec::new(Point2::new(0.0, 0.0), 1.0, 300, 300).unwrap();
+        for r in [5.0, 10.0, 13.0, 25.0, 65.0, 85.0] {
+            for (cx, cy) in [(150.0, 150.0), (150.5, 150.0), (100.0, 90.0)] {
+                let corner = 4f64.atan2(3.0);
+                for (start, span) in [(0.0, TAU), (-FRAC_PI_2, PI), (corner, 1.0), (0.3, 0.7)] {
+                    for (b, axis) in [(r, 0.0), (0.6 * r, 0.0), (0.6 * r, FRAC_PI_2)] {
+                        let arc = Arc {
+                            centre: Point2::new(cx, cy),
+                            a: r,
+                            b,
+                            axis,
+                            start,
+                            end: start + span,
+                        };
+                        check(&arc, &unit);
+                    }
+                }
+            }
+        }
+        // Arcs of every kind, on 1 cm cells.
+        let g = spec(1000, 800);
+        let mut rng = crate::test_rng::Lcg(41);
+        for _ in 0..4000 {
+            let a = 0.02 + rng.unit() * 4.0;
+            let b = if rng.unit() < 0.5 {
+                a
+            } else {
+                a * (0.05 + 0.95 * rng.unit())
+            };
+            let start = rng.unit() * 40.0 - 20.0;
+            let arc = Arc {
+                centre: Point2::new(rng.unit() * 12.0 - 1.0, rng.unit() * 10.0 - 1.0),
+                a,
+                b,
+                axis: rng.unit() * 7.0 - 3.5,
+                start,
+                end: start + rng.unit() * if rng.unit() < 0.2 { 7.0 } else { 0.8 },
+            };
+            check(&arc, &g);
         }
     }
 
