@@ -529,7 +529,11 @@ fn decode_echo(index: usize, data: &[u8]) -> Result<Echo, EchoLogError> {
 /// (which serde reads through its integer path) and out-of-range values
 /// are left to serde.
 fn decode_as_written(data: &[u8]) -> Option<EchoMessage> {
-    let mut at = Cursor { data, pos: 0 };
+    // Checked once here rather than token by token: a message this reader
+    // takes is ASCII throughout (each byte is matched), so one that is not
+    // UTF-8 goes to serde either way.
+    let text = std::str::from_utf8(data).ok()?;
+    let mut at = Cursor { text, pos: 0 };
     let time = at.value(b"{\"time\":")?.float()?;
     let pair_id = at.value(b",\"pair_id\":")?.integer()?;
     let firing = match at.value(b",\"firing\":\"")?.take(3)? {
@@ -577,14 +581,39 @@ const POW10: [f64; 23] = [
 
 /// A position in a message being read by [`decode_as_written`].
 struct Cursor<'a> {
-    data: &'a [u8],
+    text: &'a str,
     pos: usize,
 }
 
+/// The value of eight ASCII digits, first digit in the lowest byte (a
+/// little-endian load), or `None` if any of the eight is not a digit: three
+/// multiplications for the eight (Lemire's SWAR parsing, as in simdjson
+/// and fast_float).
+#[inline(always)]
+fn eight_digits(chunk: u64) -> Option<u64> {
+    // A byte is a digit iff its high nibble is 3 and adding 6 leaves it so.
+    let high = chunk & 0xF0F0_F0F0_F0F0_F0F0;
+    let carry = (chunk.wrapping_add(0x0606_0606_0606_0606) & 0xF0F0_F0F0_F0F0_F0F0) >> 4;
+    if high | carry != 0x3333_3333_3333_3333 {
+        return None;
+    }
+    let v = chunk - 0x3030_3030_3030_3030;
+    // Pairs, then quadruples, then the eight.
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    let lo = (v & 0x0000_00FF_0000_00FF).wrapping_mul(100 + (1_000_000 << 32));
+    let hi = ((v >> 16) & 0x0000_00FF_0000_00FF).wrapping_mul(1 + (10_000 << 32));
+    Some(lo.wrapping_add(hi) >> 32)
+}
+
 impl<'a> Cursor<'a> {
+    /// The message's bytes.
+    fn data(&self) -> &'a [u8] {
+        self.text.as_bytes()
+    }
+
     /// The next `n` bytes.
     fn take(&mut self, n: usize) -> Option<&'a [u8]> {
-        let out = self.data.get(self.pos..self.pos + n)?;
+        let out = self.data().get(self.pos..self.pos + n)?;
         self.pos += n;
         Some(out)
     }
@@ -598,7 +627,7 @@ impl<'a> Cursor<'a> {
 
     /// Steps over `expected`, if it comes next (else stays).
     fn literal(&mut self, expected: &[u8]) -> Option<()> {
-        let next = self.data.get(self.pos..self.pos + expected.len())?;
+        let next = self.data().get(self.pos..self.pos + expected.len())?;
         if next != expected {
             return None;
         }
@@ -608,7 +637,7 @@ impl<'a> Cursor<'a> {
 
     /// The number of digits from the current position.
     fn digits(&self) -> usize {
-        self.data[self.pos..]
+        self.data()[self.pos..]
             .iter()
             .take_while(|b| b.is_ascii_digit())
             .count()
@@ -624,44 +653,70 @@ impl<'a> Cursor<'a> {
         std::str::from_utf8(token).ok()?.parse().ok()
     }
 
+    /// Steps over the digits from the current position, adding them to
+    /// `mantissa` (kept while it stays below 2^53; see `POW10`, and
+    /// `exact`, which turns false for good once it does not); returns
+    /// their number. Eight at a time where eight follow.
+    #[inline(always)]
+    fn mantissa_digits(&mut self, mantissa: &mut u64, exact: &mut bool) -> usize {
+        let data = self.data();
+        let from = self.pos;
+        while let Some(chunk) = data.get(self.pos..self.pos + 8) {
+            let chunk = u64::from_le_bytes(chunk.try_into().unwrap_or([0; 8]));
+            let Some(value) = eight_digits(chunk) else {
+                break;
+            };
+            // Exact after the eight iff the whole run so far is below 2^53
+            // (its prefixes are smaller); 2^53 * 10^8 may overflow.
+            match mantissa
+                .checked_mul(100_000_000)
+                .and_then(|m| m.checked_add(value))
+            {
+                Some(m) if m < 1 << 53 && *exact => *mantissa = m,
+                _ => {
+                    *exact = false;
+                    *mantissa = 0;
+                }
+            }
+            self.pos += 8;
+        }
+        while let Some(&b) = data.get(self.pos).filter(|b| b.is_ascii_digit()) {
+            *mantissa = *mantissa * 10 + u64::from(b - b'0');
+            *exact &= *mantissa < 1 << 53;
+            if !*exact {
+                *mantissa = 0; // no longer used; kept from overflowing
+            }
+            self.pos += 1;
+        }
+        self.pos - from
+    }
+
     /// A JSON number with a fraction or an exponent, finite as an `f64`.
     fn float(&mut self) -> Option<f64> {
         let start = self.pos;
-        let negative = self.data.get(self.pos) == Some(&b'-');
+        let negative = self.data().get(self.pos) == Some(&b'-');
         self.pos += usize::from(negative);
         // The digits as one integer, while it stays below 2^53 (see
         // `POW10`), in the same pass as the grammar check.
         let mut mantissa = 0u64;
         let mut exact = true;
-        let mut digits = |at: &mut Self| {
-            let from = at.pos;
-            while let Some(&b) = at.data.get(at.pos).filter(|b| b.is_ascii_digit()) {
-                mantissa = mantissa * 10 + u64::from(b - b'0');
-                exact &= mantissa < 1 << 53;
-                if !exact {
-                    mantissa = 0; // no longer used; kept from overflowing
-                }
-                at.pos += 1;
-            }
-            at.pos - from
-        };
-        let int = digits(self);
-        if int == 0 || (int > 1 && self.data[start + usize::from(negative)] == b'0') {
+        let int = self.mantissa_digits(&mut mantissa, &mut exact);
+        if int == 0 || (int > 1 && self.data()[start + usize::from(negative)] == b'0') {
             return None;
         }
         let mut fraction = None;
-        if self.data.get(self.pos) == Some(&b'.') {
+        if self.data().get(self.pos) == Some(&b'.') {
             self.pos += 1;
-            let frac = digits(self);
+            let frac = self.mantissa_digits(&mut mantissa, &mut exact);
             if frac == 0 {
                 return None;
             }
             fraction = Some(frac);
         }
         let mut exponent = false;
-        if matches!(self.data.get(self.pos), Some(b'e' | b'E')) {
+        if matches!(self.data().get(self.pos), Some(b'e' | b'E')) {
             self.pos += 1;
-            if matches!(self.data.get(self.pos), Some(b'+' | b'-')) {
+            if matches!(self.data().get(self.pos), Some(b'+' | b'-')) {
                 self.pos += 1;
             }
             let n = self.digits();
@@ -680,8 +735,7 @@ impl<'a> Cursor<'a> {
             }
             _ => {}
         }
-        let token = std::str::from_utf8(&self.data[start..self.pos]).ok()?;
-        let value: f64 = token.parse().ok()?;
+        let value: f64 = self.text.get(start..self.pos)?.parse().ok()?;
         value.is_finite().then_some(value)
     }
 
@@ -1889,10 +1943,38 @@ mod tests {
         }
     }
 
+    #[test]
+    fn eight_digits_reads_eight_digits_and_nothing_else() {
+        let mut rng = crate::test_rng::Lcg(29);
+        for _ in 0..20000 {
+            let digits: [u8; 8] = std::array::from_fn(|_| b'0' + (rng.next_u64() % 10) as u8);
+            let want: u64 = std::str::from_utf8(&digits).unwrap().parse().unwrap();
+            assert_eq!(eight_digits(u64::from_le_bytes(digits)), Some(want));
+            // Any one byte that is not a digit, in any place: the bytes next
+            // to '0' and '9', and ones whose low nibble is a digit's.
+            let mut other = digits;
+            let place = (rng.next_u64() % 8) as usize;
+            other[place] = match rng.next_u64() % 6 {
+                0 => b'/',
+                1 => b':',
+                2 => b'.',
+                3 => 0xB0 + (rng.next_u64() % 10) as u8,
+                4 => 0x10 + (rng.next_u64() % 10) as u8,
+                _ => loop {
+                    let b = rng.next_u64() as u8;
+                    if !b.is_ascii_digit() {
+                        break b;
+                    }
+                },
+            };
+            assert_eq!(eight_digits(u64::from_le_bytes(other)), None, "{other:?}");
+        }
+    }
+
     /// A whole token read as [`Cursor::float`] reads it.
     fn read_float(token: &str) -> Option<f64> {
         let mut at = Cursor {
-            data: token.as_bytes(),
+            text: token,
             pos: 0,
         };
         at.float().filter(|_| at.pos == token.len())
