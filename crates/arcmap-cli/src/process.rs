@@ -67,11 +67,13 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "N")]
     pub dm_post_passes: Option<u32>,
     /// DM at floor scale: the maximum within windows of this many metres
-    /// along each scan line (set it to the sensor's reach, a room's size)
-    /// instead of the thesis's one maximum per whole line, which keeps only
-    /// the first wall of a floor's many along a line.
-    #[arg(long, value_name = "M")]
-    pub dm_window: Option<f64>,
+    /// along each scan line (the sensor's reach, a room's size), or `line`
+    /// for the thesis's one maximum per whole line, which keeps only the
+    /// first wall of a floor's many along a line. Default: windows of the
+    /// sensor's reach (8.07 m) in a world longer than twice that, else
+    /// `line` (every thesis world).
+    #[arg(long, value_name = "M|line")]
+    pub dm_window: Option<String>,
     /// DM: equal maxima of a scan line go to the first in scan order (the
     /// thesis's, the default) or by the curvature of their arcs (chapter 5).
     #[arg(long, value_enum)]
@@ -227,11 +229,17 @@ fn apply_flags(
     if let Some(t) = args.dm_ties {
         params.dm.ties = t.ties();
     }
-    if let Some(m) = args.dm_window {
-        if !(m.is_finite() && m > 0.0) {
-            bail!("--dm-window must be a positive length in metres, got {m:?}");
-        }
-        params.dm.window = Some(m);
+    if let Some(text) = &args.dm_window {
+        params.dm.window = if text.eq_ignore_ascii_case("line") {
+            None
+        } else {
+            match text.parse::<f64>() {
+                Ok(m) if m.is_finite() && m > 0.0 => Some(m),
+                _ => {
+                    bail!("--dm-window must be a positive length in metres or 'line', got '{text}'")
+                }
+            }
+        };
     }
     if let Some(v) = &args.atm_variant {
         params.atm.variant = match v.to_ascii_lowercase().as_str() {

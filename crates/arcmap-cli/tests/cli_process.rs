@@ -1021,7 +1021,7 @@ fn process_log(log: &Path, out: &Path, args: &[&str]) -> Value {
 }
 
 #[test]
-fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
+fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops_and_is_the_floors_default() {
     let dir = scratch().join("dm-window");
     let log = simulated_log(
         &dir,
@@ -1033,16 +1033,24 @@ fn dm_window_keeps_the_walls_of_a_floor_that_whole_line_dm_drops() {
         args.extend_from_slice(extra);
         process_log(&log, &dir.join(name), &args)
     };
-    let whole = dm(&[], "whole");
+    let whole = dm(&["--dm-window", "line"], "whole");
     let windowed = dm(&["--dm-window", "5"], "windowed");
+    // A 50 m floor is longer than twice the sensor's reach: by default,
+    // windows of one reach (343.3 m/s x 47 ms / 2).
+    let default = dm(&[], "default");
     assert!(whole["params"].get("window_m").is_none());
     assert_eq!(windowed["params"]["window_m"], 5.0);
+    let reach = default["params"]["window_m"].as_f64().unwrap();
+    assert!((reach - 343.3 * 0.047 / 2.0).abs() < 1e-12, "{default}");
     let found = |m: &Value| m["measures"]["occupied_detection_pct"].as_f64().unwrap();
     // One maximum per 55 m line keeps the first of the floor's walls; one
-    // per 5 m keeps those of every room along it.
+    // per 5 m keeps those of every room along it, and one per reach most
+    // of them (31 %, 85 % and 78 % of this sparse log's true faces; 34 %,
+    // 96 % and 92 % with 10^6 echoes at 2 cm, docs/large-worlds.md).
     assert!(found(&whole) < 50.0, "{whole}");
     assert!(found(&windowed) > found(&whole) + 30.0, "{windowed}");
-    for bad in ["0", "-1", "nan", "inf"] {
+    assert!(found(&default) > found(&whole) + 30.0, "{default}");
+    for bad in ["0", "-1", "nan", "inf", "lines"] {
         let run = arcmap(&[
             "process",
             "-m",

@@ -255,7 +255,9 @@ pub struct DmSettings {
     pub post_passes: u32,
     /// Floor scale: the maximum within windows of this many metres along
     /// each scan line (set it to the sensor's reach); `None`, the thesis's
-    /// whole-line maximum, in every thesis set-up. See [`dm`]'s docs.
+    /// whole-line maximum, in every thesis set-up and in
+    /// [`Params::default`]. [`Params::for_scenario`](crate::process::Params::for_scenario)
+    /// sets the reach for worlds longer than twice it. See [`dm`]'s docs.
     pub window: Option<f64>,
     /// Ties among a scan line's maxima (`dm::DmTies`; the thesis's order).
     pub ties: dm::DmTies,

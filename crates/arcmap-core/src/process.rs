@@ -142,7 +142,31 @@ impl Params {
     /// ([`AtmVariant::ThesisSharedCells`](atm::AtmVariant::ThesisSharedCells), the method its `sonarATM2`
     /// sketch describes). An exact-model log (and any real data) gets arcs
     /// as they are and the published ATM.
+    ///
+    /// Beyond the thesis's scale: in a world whose longer side exceeds twice
+    /// the sensor's reach ([`SensorParams::reach`](crate::SensorParams::reach),
+    /// 8.07 m, so 16.1 m), a Cartesian DM takes its maximum within windows
+    /// of one reach along each scan line ([`DmSettings::window`]), not one
+    /// per whole line, which keeps one wall of the many a floor has along a
+    /// line (34 % of the true faces of the 50 m office floor at 2 cm and
+    /// 10^6 echoes, against 92 % in windows of 8.07 m). The thesis's worlds,
+    /// 3.6 m to 8 m across, keep the whole line and their maps.
     pub fn for_scenario(scenario: &Scenario) -> Params {
+        let mut params = Params::for_scenario_thesis(scenario);
+        let reach = scenario.sensor.reach();
+        let (size, cartesian) = (
+            scenario.world.bounds.max - scenario.world.bounds.min,
+            matches!(params.dm.layout, DmLayout::Groups | DmLayout::Single(_)),
+        );
+        if cartesian && reach > 0.0 && reach.is_finite() && size.x.max(size.y) > 2.0 * reach {
+            params.dm.window = Some(reach);
+        }
+        params
+    }
+
+    /// [`Params::for_scenario`] at the thesis's scale: what it says for a
+    /// world within twice the sensor's reach.
+    fn for_scenario_thesis(scenario: &Scenario) -> Params {
         let thesis_pipeline = matches!(scenario.sensor.model, crate::SensorModel::Thesis(_));
         let mut indoor = Params::default();
         if thesis_pipeline {
@@ -890,5 +914,45 @@ mod tests {
         assert_eq!(p.dm.layout, DmLayout::Radial { centre });
         assert_eq!(p.dm.post_passes, 2);
         assert!(matches!(p.dm.params().mode, DmMode::Radial { .. }));
+    }
+
+    #[test]
+    fn cartesian_dm_takes_windows_of_the_reach_only_beyond_twice_it() {
+        let mut s = square_room().scenario;
+        let reach = s.sensor.reach();
+        assert!((reach - 343.3 * 0.047 / 2.0).abs() < 1e-12);
+        let with_side = |s: &mut Scenario, side: f64| {
+            s.world.bounds = Aabb::new((0.0, 0.0), (side, 1.0));
+            Params::for_scenario(s)
+        };
+        for planner in [PlannerKind::WallFollowing, PlannerKind::SweepingRows] {
+            s.planner = planner;
+            // The thesis's largest world is 8 m across.
+            assert_eq!(with_side(&mut s, 8.0).dm.window, None);
+            assert_eq!(with_side(&mut s, 2.0 * reach).dm.window, None);
+            assert_eq!(with_side(&mut s, 2.0 * reach + 0.01).dm.window, Some(reach));
+            assert_eq!(with_side(&mut s, 50.0).dm.window, Some(reach));
+        }
+        // Everything else as at the thesis's scale.
+        let (small, large) = (with_side(&mut s, 8.0), with_side(&mut s, 50.0));
+        assert_eq!(
+            Params {
+                dm: DmSettings {
+                    window: None,
+                    ..large.dm
+                },
+                ..large
+            },
+            small
+        );
+        // A radial scan has no lines to cut.
+        s.planner = PlannerKind::AngularScanner {
+            centre: Point2::new(1.0, 1.0),
+        };
+        assert_eq!(with_side(&mut s, 50.0).dm.window, None);
+        // A longer recording window reaches further.
+        s.planner = PlannerKind::WallFollowing;
+        s.sensor.record_length *= 4.0;
+        assert_eq!(with_side(&mut s, 50.0).dm.window, None);
     }
 }

@@ -143,6 +143,15 @@ impl Default for RasterSensor {
     }
 }
 
+impl SensorParams {
+    /// The longest monostatic range the recording window holds, metres:
+    /// `speed_of_sound * record_length / 2` (8.07 m by default). No echo
+    /// lies further from its transducer.
+    pub fn reach(&self) -> f64 {
+        self.speed_of_sound * self.record_length / 2.0
+    }
+}
+
 impl Default for SensorParams {
     fn default() -> Self {
         SensorParams {

@@ -407,7 +407,7 @@ pub fn simulated_bag(set: &arcmap_core::EchoSet, zstd: bool) -> Result<Vec<u8>, 
         .filter(|e| e.firing.is_monostatic())
         .collect();
     let longest = mono.iter().map(|e| e.range()).fold(0.0, f64::max);
-    let window = sensor.speed_of_sound * sensor.record_length / 2.0;
+    let window = sensor.reach();
     let max_range = longest.max(window) as f32;
     let shortest = mono.iter().map(|e| e.range()).fold(sensor.r_min, f64::min);
     let min_range = shortest as f32;

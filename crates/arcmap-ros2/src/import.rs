@@ -575,6 +575,8 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
     let mut checked: BTreeSet<&str> = BTreeSet::new();
     let mut echoes = Vec::new();
     let mut poses = Vec::new();
+    // The longest `max_range` of the readings taken: the sensor's reach.
+    let mut max_range = 0.0f64;
     for (topic, r) in readings {
         if let Some(skipped) = counts.skip_counter(judge(r)) {
             *skipped += 1;
@@ -631,6 +633,8 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
             counts.invalid += 1;
             continue;
         }
+        // Finite and at least the range (`judge`).
+        max_range = max_range.max(f64::from(r.max_range));
         poses.push(PairPose {
             id,
             position: at,
@@ -647,13 +651,22 @@ pub fn import<R: Read>(r: R, name: &str, options: &ImportOptions) -> Result<Impo
         fixed_frame: fixed,
         pose_source,
     };
+    let default = SensorParams::default();
     let sensor = SensorParams {
         // Single transducers, not a pair.
         separation: 0.0,
         half_beamwidth: echoes
             .first()
-            .map_or(SensorParams::default().half_beamwidth, |e| e.half_beamwidth),
-        ..SensorParams::default()
+            .map_or(default.half_beamwidth, |e| e.half_beamwidth),
+        // The recording window that holds the longest `max_range`, so that
+        // `SensorParams::reach` (DM's window on large worlds) is the
+        // sensor's, as the export writes it.
+        record_length: if max_range > 0.0 {
+            2.0 * max_range / default.speed_of_sound
+        } else {
+            default.record_length
+        },
+        ..default
     };
     let world = World {
         name: format!("{provenance}: {counts}"),
@@ -806,6 +819,9 @@ mod tests {
             assert_eq!(e.transmitter, e.receiver);
             assert_eq!(e.path_length, 2.0);
             assert!((e.half_beamwidth - f64::from(0.4f32) / 2.0).abs() < 1e-12);
+            // The readings' max_range, 4 m, is the sensor's reach.
+            let reach = imp.set.scenario.sensor.reach();
+            assert!((reach - 4.0).abs() < 1e-12, "{reach}");
             assert_eq!(imp.provenance.fixed_frame, "odom");
             assert_eq!(imp.provenance.pose_source, PoseSource::Tf);
             assert!(imp
