@@ -777,6 +777,35 @@ mod tests {
         }
     }
 
+    /// A random arc: semi-major axis from 2 cm to `2 cm + size`, a circle
+    /// with probability `circles` (else an ellipse down to a twentieth as
+    /// wide), starting anywhere in `[-starts / 2, starts / 2]` rad, centred
+    /// in `[-margin, w - margin] x [-margin, h - margin]` for `(w, h,
+    /// margin)`, over up to 7 rad one time in five, else up to 0.8 rad.
+    fn random_arc(
+        rng: &mut crate::test_rng::Lcg,
+        size: f64,
+        circles: f64,
+        starts: f64,
+        (w, h, margin): (f64, f64, f64),
+    ) -> Arc {
+        let a = 0.02 + rng.unit() * size;
+        let b = if rng.unit() < circles {
+            a
+        } else {
+            a * (0.05 + 0.95 * rng.unit())
+        };
+        let start = rng.unit() * starts - starts / 2.0;
+        Arc {
+            centre: Point2::new(rng.unit() * w - margin, rng.unit() * h - margin),
+            a,
+            b,
+            axis: rng.unit() * 7.0 - 3.5,
+            start,
+            end: start + rng.unit() * if rng.unit() < 0.2 { 7.0 } else { 0.8 },
+        }
+    }
+
     fn adjacent(p: (i64, i64), q: (i64, i64)) -> bool {
         let (dx, dy) = (q.0 - p.0, q.1 - p.1);
         dx.abs() <= 1 && dy.abs() <= 1 && (dx, dy) != (0, 0)
@@ -789,21 +818,8 @@ mod tests {
         let g = spec(300, 240);
         let mut rng = Lcg(7);
         for k in 0..3000 {
-            let a = 0.02 + rng.unit() * 2.0;
-            let b = if rng.unit() < 0.4 {
-                a
-            } else {
-                a * (0.05 + 0.95 * rng.unit())
-            };
-            let start = rng.unit() * 20.0 - 10.0;
-            let arc = Arc {
-                centre: Point2::new(rng.unit() * 4.0 - 0.5, rng.unit() * 3.4 - 0.5),
-                a,
-                b,
-                axis: rng.unit() * 7.0 - 3.5,
-                start,
-                end: start + rng.unit() * if rng.unit() < 0.2 { 7.0 } else { 0.8 },
-            };
+            let arc = random_arc(&mut rng, 2.0, 0.4, 20.0, (4.0, 3.4, 0.5));
+            let (a, b) = (arc.a, arc.b);
             let cells = cells_of(&arc, &g);
             check_connected_unique(&cells, &g);
             // Every listed cell is within rounding distance of the curve
@@ -1050,21 +1066,7 @@ mod tests {
         let g = spec(1000, 800);
         let mut rng = crate::test_rng::Lcg(41);
         for _ in 0..4000 {
-            let a = 0.02 + rng.unit() * 4.0;
-            let b = if rng.unit() < 0.5 {
-                a
-            } else {
-                a * (0.05 + 0.95 * rng.unit())
-            };
-            let start = rng.unit() * 40.0 - 20.0;
-            let arc = Arc {
-                centre: Point2::new(rng.unit() * 12.0 - 1.0, rng.unit() * 10.0 - 1.0),
-                a,
-                b,
-                axis: rng.unit() * 7.0 - 3.5,
-                start,
-                end: start + rng.unit() * if rng.unit() < 0.2 { 7.0 } else { 0.8 },
-            };
+            let arc = random_arc(&mut rng, 4.0, 0.5, 40.0, (12.0, 10.0, 1.0));
             check(&arc, &g);
         }
     }
