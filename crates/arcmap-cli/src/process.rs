@@ -70,8 +70,9 @@ pub struct ProcessArgs {
     /// along each scan line (the sensor's reach, a room's size), or `line`
     /// for the thesis's one maximum per whole line, which keeps only the
     /// first wall of a floor's many along a line. Default: windows of the
-    /// sensor's reach (8.07 m) in a world longer than twice that, else
-    /// `line` (every thesis world).
+    /// sensor's reach (the log's recording window; 8.07 m for the default
+    /// sensor) in a world longer than twice that, else `line` (every
+    /// thesis world).
     #[arg(long, value_name = "M|line")]
     pub dm_window: Option<String>,
     /// DM: equal maxima of a scan line go to the first in scan order (the
