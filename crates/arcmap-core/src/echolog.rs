@@ -645,12 +645,12 @@ impl<'a> Cursor<'a> {
 
     /// A JSON integer without sign or leading zeros, as a `u32`.
     fn integer(&mut self) -> Option<u32> {
-        let n = self.digits();
+        let (start, n) = (self.pos, self.digits());
         let token = self.take(n)?;
         if n == 0 || (n > 1 && token[0] == b'0') {
             return None;
         }
-        std::str::from_utf8(token).ok()?.parse().ok()
+        self.text.get(start..self.pos)?.parse().ok()
     }
 
     /// Steps over the digits from the current position, adding them to

@@ -106,9 +106,10 @@ const ACOS_ERROR: f64 = 2e-9;
 const TIE: f64 = 1e-6;
 const _: () = assert!(TIE > 2.0 * (ACOS_ERROR + 1e-13) * 100.0);
 
-/// `acos` within [`ACOS_ERROR`], some three times cheaper than libm's: the
-/// order of crossings needs their exact parameters only where two are
-/// nearly equal (a few in 10^5), and it is the rasterizer's main cost.
+/// `acos` within [`ACOS_ERROR`], in under half libm's instructions (about
+/// 25 against 55 a call): the order of crossings needs their exact
+/// parameters only where two are nearly equal, which is rare, and `acos`
+/// was the rasterizer's main cost.
 /// `acos(u) = pi/2 - asin(u)` for `|u| <= 1/2`, else
 /// `2 asin(sqrt((1 - |u|) / 2))` (from pi for `u < 0`), with `asin` a
 /// degree-13 odd polynomial fitted on `[0, 1/2]` (Chebyshev nodes).
