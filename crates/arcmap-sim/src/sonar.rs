@@ -905,7 +905,7 @@ impl<'a> Scene<'a> {
         bearing: f64,
         sensor: &SensorParams,
     ) -> Option<f64> {
-        let reach = sensor.speed_of_sound * sensor.record_length / 2.0;
+        let reach = sensor.reach();
         let per_side = rays_per_side(sensor);
         (-per_side..=per_side)
             .filter_map(|k| self.ray_hit(position, bearing + k as f64 * sensor.ray_step, reach))
@@ -1001,7 +1001,7 @@ pub fn planner_range(
     sensor: &SensorParams,
 ) -> Option<f64> {
     let per_side = rays_per_side(sensor);
-    let reach = sensor.speed_of_sound * sensor.record_length / 2.0;
+    let reach = sensor.reach();
     (-per_side..=per_side)
         .filter_map(|k| {
             ray_hit(

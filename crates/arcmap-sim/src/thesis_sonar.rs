@@ -506,7 +506,7 @@ fn ray_count(sensor: &SensorParams, params: &RasterSensor) -> f64 {
 /// half the record's path, plus slack for the truncated offsets (a cell at
 /// step `k` lies at least `k - sqrt 2` cells away).
 fn max_steps(sensor: &SensorParams, params: &RasterSensor) -> f64 {
-    (sensor.speed_of_sound * sensor.record_length / 2.0 / params.cell_size).ceil() + 2.0
+    (sensor.reach() / params.cell_size).ceil() + 2.0
 }
 
 /// Fires the pair (aa, ab, ba, bb) at every pose of `poses` in `world` with
