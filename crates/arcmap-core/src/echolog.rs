@@ -661,9 +661,8 @@ impl<'a> Cursor<'a> {
     fn mantissa_digits(&mut self, mantissa: &mut u64, exact: &mut bool) -> usize {
         let data = self.data();
         let from = self.pos;
-        while let Some(chunk) = data.get(self.pos..self.pos + 8) {
-            let chunk = u64::from_le_bytes(chunk.try_into().unwrap_or([0; 8]));
-            let Some(value) = eight_digits(chunk) else {
+        while let Some(&chunk) = data.get(self.pos..).and_then(<[u8]>::first_chunk::<8>) {
+            let Some(value) = eight_digits(u64::from_le_bytes(chunk)) else {
                 break;
             };
             // Exact after the eight iff the whole run so far is below 2^53

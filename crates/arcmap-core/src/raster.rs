@@ -243,14 +243,16 @@ impl Sinusoid {
                 falling,
                 first: out.len(),
             });
-            let crossing = |s: f64, cell: i64| Crossing { s, cell };
             if falling {
                 // Falling: lines in (vb, va], met from the top; entering i - 1.
                 let hi = floor_i64(va).min(max_line);
                 let lo = (floor_i64(vb) + 1).max(0);
                 for line in (lo..=hi).rev() {
                     let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    out.push(crossing((base + fast_acos(u)).clamp(a, b), line - 1));
+                    out.push(Crossing {
+                        s: (base + fast_acos(u)).clamp(a, b),
+                        cell: line - 1,
+                    });
                 }
             } else {
                 // Rising: lines in (va, vb], met from the bottom; entering i.
@@ -258,7 +260,10 @@ impl Sinusoid {
                 let hi = floor_i64(vb).min(max_line);
                 for line in lo..=hi {
                     let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    out.push(crossing((base + fast_acos(-u)).clamp(a, b), line));
+                    out.push(Crossing {
+                        s: (base + fast_acos(-u)).clamp(a, b),
+                        cell: line,
+                    });
                 }
             }
             if end >= s1 {
