@@ -16,7 +16,7 @@ use crate::picture;
 use anyhow::{bail, Context};
 use arcmap_core::atm::AtmVariant;
 use arcmap_core::dm::Doi;
-use arcmap_core::metrics::{self, Measures};
+use arcmap_core::metrics::{GroundTruth, Measures};
 use arcmap_core::mp::MpOp;
 use arcmap_core::process::{self, DmLayout, Method, Outcome, Params, Prepared};
 use arcmap_core::{EchoSet, GridSpec, Point2, VoteGrid};
@@ -402,15 +402,19 @@ fn duplicate_warning(set: &arcmap_core::EchoSet) -> Option<String> {
 pub fn method_report(
     outcome: &Outcome,
     params: &Params,
-    world: Option<&arcmap_core::World>,
-) -> MethodReport {
-    MethodReport {
+    truth: Option<&GroundTruth>,
+) -> anyhow::Result<MethodReport> {
+    let measures = truth
+        .map(|t| t.evaluate_processed(&outcome.map))
+        .transpose()
+        .with_context(|| format!("cannot score {}", outcome.method))?;
+    Ok(MethodReport {
         method: outcome.method.name(),
         params: method_params_json(outcome.method, params),
-        measures: world.map(|w| metrics::evaluate_processed(&outcome.map, w)),
+        measures,
         cpu_ms: outcome.cpu.as_secs_f64() * 1e3,
         occupied_cells: outcome.map.count_occupied(),
-    }
+    })
 }
 
 /// Runs `arcmap process`.
@@ -537,9 +541,8 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         .as_ref()
         .map(|(s, _)| &s.scenario.world)
         .filter(|w| has_truth(w));
-    // The report (its scoring) and the pictures are independent: computed
-    // side by side, the pictures on all threads, and written in order after.
-    let truth = world.map(|w| w.truth_raster(&grid));
+    // The truth is worked out once, for every method's score and overlay.
+    let truth = world.map(|w| GroundTruth::new(w, &grid));
     let poses: Vec<Point2> = set
         .as_ref()
         .map(|(s, _)| s.scenario.poses.iter().map(|p| p.position).collect())
@@ -554,42 +557,50 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
             pictures.push((format!("{}-overlay.png", o.method), Picture::Overlay(o)));
         }
     }
-    let (mut report, encoded) = rayon::join(
-        || Report {
-            schema_version: REPORT_SCHEMA_VERSION,
-            arcmap_version: arcmap_core::VERSION,
-            input_kind,
-            input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
-                args.votes
-                    .as_ref()
-                    .map(|p| p.display().to_string())
-                    .unwrap_or_default()
-            }),
-            scenario,
-            grid,
-            arcs: set.as_ref().map(|_| {
-                serde_json::json!({
-                    "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
-                    "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
-                    "count": arc_count,
-                })
-            }),
-            max_votes: votes.votes().iter().copied().max().unwrap_or(0),
-            methods: outcomes
-                .iter()
-                .map(|o| method_report(o, &params, world))
-                .collect(),
-            warnings,
-            files: Vec::new(),
+    // The scores and the pictures are independent: computed side by side,
+    // each on all threads (a score is mostly a distance transform, in
+    // parallel itself), and written in order after.
+    let (methods, encoded) = rayon::join(
+        || {
+            use rayon::prelude::*;
+            outcomes
+                .par_iter()
+                .map(|o| method_report(o, &params, truth.as_ref()))
+                .collect::<anyhow::Result<Vec<_>>>()
         },
         || {
             use rayon::prelude::*;
+            let walls = truth.as_ref().map(GroundTruth::walls);
             pictures
                 .par_iter()
-                .map(|(_, p)| p.encode(&votes, truth.as_deref(), &poses))
+                .map(|(_, p)| p.encode(&votes, walls, &poses))
                 .collect::<Vec<_>>()
         },
     );
+    let mut report = Report {
+        schema_version: REPORT_SCHEMA_VERSION,
+        arcmap_version: arcmap_core::VERSION,
+        input_kind,
+        input: set.as_ref().map(|(_, n)| n.clone()).unwrap_or_else(|| {
+            args.votes
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        }),
+        scenario,
+        grid,
+        arcs: set.as_ref().map(|_| {
+            serde_json::json!({
+                "bistatic_half_span_deg": params.arcs.bistatic_half_span.map(f64::to_degrees),
+                "thesis_clamp": params.arcs.thesis_clamp.map(|c| [c.x, c.y]),
+                "count": arc_count,
+            })
+        }),
+        max_votes: votes.votes().iter().copied().max().unwrap_or(0),
+        methods: methods?,
+        warnings,
+        files: Vec::new(),
+    };
 
     // Everything computed: now write, as one set (see `crate::output`).
     let mut out = OutputSet::begin(&args.out)?;

@@ -211,8 +211,9 @@ fn finish(
     let (set, prepared) = (&staged.set, &staged.prepared);
     let mut methods = Vec::with_capacity(ALL_METHODS.len());
     let mut maps = Vec::with_capacity(ALL_METHODS.len());
+    let truth = metrics::GroundTruth::new(&def.world, &prepared.spec);
     for outcome in outcomes {
-        let measures = metrics::evaluate_processed(&outcome.map, &def.world);
+        let measures = truth.evaluate_processed(&outcome.map)?;
         let mut json = match serde_json::to_value(&measures)? {
             Value::Object(m) => m,
             _ => bail!("measures are not a JSON object"),

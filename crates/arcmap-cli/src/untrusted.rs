@@ -123,22 +123,19 @@ fn run_all(
 ) -> anyhow::Result<Processed> {
     let mut maps = Vec::with_capacity(methods.len());
     let mut measures = Vec::new();
+    // As `arcmap process`: one truth for every map's score and overlay.
+    let truth = world.map(|w| metrics::GroundTruth::new(w, &prepared.spec));
     for &m in methods {
         let outcome = process::run(m, prepared, params).with_context(|| format!("{m} failed"))?;
-        if let Some(w) = world {
-            measures.push(format!(
-                "{:?}",
-                metrics::evaluate_processed(&outcome.map, w)
-            ));
+        if let Some(t) = &truth {
+            measures.push(format!("{:?}", t.evaluate_processed(&outcome.map)?));
         }
         maps.push((m, outcome.map));
     }
-    if let Some(w) = world {
-        // The overlays' truth picture.
-        let truth = w.truth_raster(&prepared.spec);
+    if let Some(t) = &truth {
         measures.push(format!(
             "truth cells {}",
-            truth.iter().filter(|&&t| t).count()
+            t.walls().iter().filter(|&&t| t).count()
         ));
     }
     Ok(Processed {

@@ -6,7 +6,10 @@
 //! does, with no grid or world types involved.
 
 use arcmap_core::geometry::Segment;
-use arcmap_core::metrics::{evaluate, first_max_index};
+use arcmap_core::metrics::{
+    distance_transform, evaluate, evaluate_processed, first_max_index, journal_rates,
+    line_measures, GroundTruth, Measures,
+};
 use arcmap_core::world::{Scoring, Strip, StripLines};
 use arcmap_core::{Aabb, BinaryMap, GridSpec, Map, Point2, World};
 
@@ -273,4 +276,189 @@ fn radial_scoring_on_a_circle() {
     let err = b.mean_cell_error_cm.expect("cells");
     assert!((err - 5.0).abs() < 1.0, "{err}");
     assert!(b.mae_filled_px.expect("filled") > 4.0);
+}
+
+/// `evaluate`'s measures written out cell by cell from their definitions
+/// (the module docs of `metrics`), with nothing worked out ahead: the
+/// reference for `GroundTruth`, which works the truth's part out once.
+fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measures {
+    let spec = map.spec();
+    let (w, h) = (spec.width, spec.height);
+    let occupied = map.occupied();
+    let truth = world.truth_raster(&spec);
+    let faces = world.face_raster(&spec);
+    let lines = line_measures(map, &truth, world);
+    let to_map = distance_transform(&occupied, w, h);
+    let to_face = distance_transform(&faces, w, h);
+    let res_cm: f64 = spec.resolution * 100.0;
+    let (tol2, tol5) = (
+        (2.0f64 / res_cm).powi(2) + 1e-9,
+        (5.0f64 / res_cm).powi(2) + 1e-9,
+    );
+    let face_cells: Vec<usize> = (0..spec.len()).filter(|&i| faces[i]).collect();
+    let share = |n: usize, of: usize| {
+        if of == 0 {
+            0.0
+        } else {
+            100.0 * n as f64 / of as f64
+        }
+    };
+    let near = |n: usize| {
+        face_cells
+            .iter()
+            .filter(|&&i| to_map[i] <= n as f64)
+            .count()
+    };
+    let within = |tol: f64| face_cells.iter().filter(|&&i| to_map[i] <= tol).count();
+    let inside = |col: usize, row: usize| world.bounds.contains(&spec.cell_centre(col, row));
+    let near_wall = |col: usize, row: usize| {
+        (row.saturating_sub(1)..=(row + 1).min(h - 1)).any(|r| {
+            (col.saturating_sub(1)..=(col + 1).min(w - 1)).any(|c| truth[spec.index(c, r)])
+        })
+    };
+    let (mut empty, mut kept) = (0, 0);
+    for row in 0..h {
+        for col in 0..w {
+            if inside(col, row) && !near_wall(col, row) {
+                empty += 1;
+                kept += usize::from(!occupied[spec.index(col, row)]);
+            }
+        }
+    }
+    let journal = journal_rates(&occupied, &truth, &spec, world);
+    let mut err_sum = 0.0;
+    let mut occupied_cells = 0;
+    for i in (0..spec.len()).filter(|&i| occupied[i]) {
+        occupied_cells += 1;
+        err_sum += to_face[i].sqrt() * res_cm;
+    }
+    Measures {
+        mae_px: lines.map(|l| l.mae_px),
+        fill_pct: lines.map(|l| l.fill_pct),
+        lines: lines.map(|l| l.lines),
+        mae_filled_px: lines.and_then(|l| l.mae_filled_px),
+        occupied_detection_pct: share(near(2), face_cells.len()),
+        empty_detection_pct: share(kept, empty),
+        wall_within_2cm_pct: share(within(tol2), face_cells.len()),
+        wall_within_5cm_pct: share(within(tol5), face_cells.len()),
+        mean_cell_error_cm: (occupied_cells > 0 && !face_cells.is_empty())
+            .then(|| err_sum / occupied_cells as f64),
+        full_correct_detection_pct: journal.full_pct,
+        empty_correct_detection_pct: journal.empty_pct,
+        occupied_cells,
+    }
+}
+
+/// Maps of every density on `spec`: empty, sparse, dense, full, the truth
+/// itself and the truth a cell off, binary and graded.
+fn assorted_maps(spec: GridSpec, truth: &[bool]) -> Vec<arcmap_core::ProcessedMap> {
+    use arcmap_core::ProcessedMap;
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut maps = vec![
+        ProcessedMap::Binary(BinaryMap::empty(spec)),
+        ProcessedMap::Binary(BinaryMap::from_bools(spec, truth).unwrap()),
+    ];
+    let shifted: Vec<bool> = (0..spec.len())
+        .map(|i| i % spec.width > 0 && truth[i - 1])
+        .collect();
+    maps.push(ProcessedMap::Binary(
+        BinaryMap::from_bools(spec, &shifted).unwrap(),
+    ));
+    for density in [0.0005, 0.02, 0.5, 1.0] {
+        let cells: Vec<bool> = (0..spec.len()).map(|_| next() < density).collect();
+        maps.push(ProcessedMap::Binary(
+            BinaryMap::from_bools(spec, &cells).unwrap(),
+        ));
+        let mut graded = Map::<f32>::empty(spec);
+        for v in graded.values_mut() {
+            let u = next();
+            *v = if u < density {
+                (u / density) as f32
+            } else {
+                0.0
+            };
+        }
+        maps.push(ProcessedMap::Graded(graded));
+    }
+    maps
+}
+
+#[test]
+fn one_ground_truth_scores_every_map_as_the_measures_definitions_do() {
+    let circle = {
+        let segments = (0..48)
+            .map(|k| {
+                let a = |k: i32| std::f64::consts::TAU * k as f64 / 48.0;
+                Segment::new(
+                    (0.5 * a(k).cos(), 0.5 * a(k).sin()),
+                    (0.5 * a(k + 1).cos(), 0.5 * a(k + 1).sin()),
+                )
+            })
+            .collect();
+        World {
+            name: "circle".into(),
+            bounds: Aabb::new((-0.7, -0.6), (0.7, 0.6)),
+            segments,
+            solids: vec![],
+            scoring: Scoring::Radial {
+                centre: Point2::new(0.0, 0.0),
+                inner_radius: 0.1,
+                outer_radius: 0.8,
+                lines: 36,
+            },
+        }
+    };
+    // Faces on cell boundaries, bounds short of the grid on every side.
+    let corridor = World {
+        name: "corridor".into(),
+        bounds: Aabb::new((0.0, 0.0), (2.0, 0.6)),
+        segments: vec![
+            Segment::new((0.0, 0.1), (2.0, 0.1)),
+            Segment::new((0.0, 0.5), (2.0, 0.5)),
+        ],
+        solids: vec![],
+        scoring: Scoring::None,
+    };
+    // 4 mm: too many cells within 5 cm of a face to look around each; 5 cm:
+    // the 3x3 neighbourhood reaches past the 5 cm tolerance.
+    let cases = [
+        (room1(), 0.01),
+        (room1(), 0.03),
+        (room1(), 0.004),
+        (circle.clone(), 0.01),
+        (circle, 0.05),
+        (corridor, 0.02),
+    ];
+    for (world, resolution) in cases {
+        let spec = GridSpec::around(&world.bounds, 0.05, resolution).unwrap();
+        let truth = GroundTruth::new(&world, &spec);
+        assert_eq!(truth.walls(), world.truth_raster(&spec).as_slice());
+        for map in assorted_maps(spec, truth.walls()) {
+            let reference = match &map {
+                arcmap_core::ProcessedMap::Binary(m) => cell_by_cell(m, &world),
+                arcmap_core::ProcessedMap::Graded(m) => cell_by_cell(m, &world),
+            };
+            let got = truth.evaluate_processed(&map).unwrap();
+            // Bit for bit, floats included (`assert_eq!` on `f64`).
+            assert_eq!(got, reference, "{} at {resolution} m", world.name);
+            assert_eq!(got, evaluate_processed(&map, &world));
+        }
+    }
+}
+
+#[test]
+fn a_map_on_another_grid_is_refused_by_the_truth() {
+    let world = room1();
+    let spec = GridSpec::around(&world.bounds, 0.05, 0.01).unwrap();
+    let truth = GroundTruth::new(&world, &spec);
+    let other = GridSpec::around(&world.bounds, 0.06, 0.01).unwrap();
+    let err = truth.evaluate(&BinaryMap::empty(other)).unwrap_err();
+    assert_eq!((err.map, err.truth), (other, spec));
+    assert!(err.to_string().contains("is not the truth's"), "{err}");
 }
