@@ -450,7 +450,18 @@ struct ReadState {
     /// Past the data section's end: the summary repeats schemas and
     /// channels, and holds no messages.
     in_summary: bool,
+    /// The scenario's JSON, taken out of the metadata, until a task of
+    /// the pool takes it to parse.
+    scenario_json: Option<String>,
+    /// The scenario, parsed on the pool while the echoes are read (at 10^6
+    /// echoes its poses are some 35 MB of JSON, 70 ms of the reading
+    /// thread's time); `None` before the metadata or without the key.
+    scenario: Option<ParsedScenario>,
 }
+
+/// Where a task of the pool leaves the parsed scenario (or why it does not
+/// parse).
+type ParsedScenario = std::sync::Arc<std::sync::OnceLock<Result<Scenario, String>>>;
 
 /// Echo messages decoded together: large enough for two to many threads,
 /// small enough to hold little (some 1.6 MB of JSON).
@@ -800,6 +811,14 @@ impl ReadState {
         decoded: &'s DecodedBlocks,
     ) -> Result<(), EchoLogError> {
         let result = self.on_structure(record);
+        if let Some(json) = self.scenario_json.take() {
+            let parsed = ParsedScenario::default();
+            let slot = std::sync::Arc::clone(&parsed);
+            scope.spawn(move |_| {
+                let _ = slot.set(serde_json::from_str(&json).map_err(|e| e.to_string()));
+            });
+            self.scenario = Some(parsed);
+        }
         if self.undecoded.len() >= DECODE_BLOCK {
             self.hand_off(scope, decoded);
         }
@@ -816,7 +835,9 @@ impl ReadState {
                     )));
                 }
                 check_format_version(&m.metadata)?;
-                self.metadata = Some(m.metadata);
+                let mut metadata = m.metadata;
+                self.scenario_json = metadata.remove("scenario");
+                self.metadata = Some(metadata);
             }
             Record::Schema { header, .. } => {
                 self.schemas.insert(header.id, header.encoding);
@@ -885,10 +906,16 @@ impl ReadState {
             )));
         };
         let _ = echo_channel;
-        let json = metadata.get("scenario").ok_or_else(|| {
+        let parsed = self.scenario.ok_or_else(|| {
             EchoLogError::InvalidScenario("the metadata has no 'scenario' key".into())
         })?;
-        let scenario: Scenario = serde_json::from_str(json).map_err(|e| {
+        // The reading's scope has ended, so the task has left its result
+        // (and dropped its handle).
+        let parsed = std::sync::Arc::try_unwrap(parsed)
+            .ok()
+            .and_then(std::sync::OnceLock::into_inner)
+            .ok_or_else(|| EchoLogError::InvalidScenario("the scenario was not parsed".into()))?;
+        let scenario = parsed.map_err(|e| {
             EchoLogError::InvalidScenario(format!("'scenario' does not parse: {e}"))
         })?;
         scenario
@@ -1834,6 +1861,42 @@ mod tests {
                 matches!(e, EchoLogError::InvalidScenario(ref m) if m.contains(key)),
                 "{key}: {e}"
             );
+        }
+    }
+
+    #[test]
+    fn a_scenario_that_does_not_parse_is_named_whatever_the_threads() {
+        // The scenario is parsed on the pool while the echoes are read:
+        // its error (or its absence) is reported as a reader that parsed
+        // it at the end would, with one thread or more.
+        let set = sample_set();
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
+            let json = md.get_mut("scenario").unwrap();
+            json.truncate(json.len() / 2);
+            let log = handmade(md, &messages_of(&set));
+            let e = pool.install(|| read_echo_set(&log[..])).unwrap_err();
+            assert!(
+                matches!(e, EchoLogError::InvalidScenario(ref m) if m.starts_with("'scenario' does not parse: EOF")),
+                "{threads}: {e}"
+            );
+            let mut md = scenario_metadata(&set.scenario, set.echoes.len()).unwrap();
+            md.remove("scenario");
+            let log = handmade(md, &messages_of(&set));
+            let e = pool.install(|| read_echo_set(&log[..])).unwrap_err();
+            assert!(
+                matches!(e, EchoLogError::InvalidScenario(ref m) if m.contains("no 'scenario' key")),
+                "{threads}: {e}"
+            );
+            let log = handmade(
+                scenario_metadata(&set.scenario, set.echoes.len()).unwrap(),
+                &messages_of(&set),
+            );
+            assert_eq!(pool.install(|| read_echo_set(&log[..])).unwrap(), set);
         }
     }
 
