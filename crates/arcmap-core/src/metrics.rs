@@ -292,30 +292,32 @@ impl GroundTruth {
         let faces = indices_of(&face_mask);
         drop(face_mask);
         let inside = Inside::new(&world.bounds, spec);
+        // Row by row: a cell's column and row without a division a cell.
+        let by_rows = |cell: &(dyn Fn(usize, usize, usize) -> bool + Sync)| -> Vec<bool> {
+            let mut mask = vec![false; spec.len()];
+            mask.par_chunks_mut(width.max(1))
+                .enumerate()
+                .for_each(|(row, line)| {
+                    for (col, m) in line.iter_mut().enumerate() {
+                        *m = cell(row * width + col, col, row);
+                    }
+                });
+            mask
+        };
         let near_wall = dilate3(&walls, width, height);
-        let in_bounds = |i: usize| inside.rows[i / width.max(1)] && inside.cols[i % width.max(1)];
-        let far_from_walls: Vec<bool> = (0..spec.len())
-            .into_par_iter()
-            .map(|i| !near_wall[i] && in_bounds(i))
-            .collect();
+        let far_from_walls =
+            by_rows(&|i, col, row| !near_wall[i] && inside.rows[row] && inside.cols[col]);
         drop(near_wall);
-        let free: Vec<bool> = (0..spec.len())
-            .into_par_iter()
-            .map(|i| !walls[i] && in_bounds(i))
-            .collect();
+        let free = by_rows(&|i, col, row| !walls[i] && inside.rows[row] && inside.cols[col]);
         // The surface layer: a wall cell with free space beside it
         // (4-neighbours on the grid).
-        let surface = (0..spec.len())
-            .into_par_iter()
-            .filter(|&i| {
-                let (col, row) = (i % width, i / width);
-                walls[i]
-                    && ((col > 0 && free[i - 1])
-                        || (col + 1 < width && free[i + 1])
-                        || (row > 0 && free[i - width])
-                        || (row + 1 < height && free[i + width]))
-            })
-            .collect();
+        let surface = indices_of(&by_rows(&|i, col, row| {
+            walls[i]
+                && ((col > 0 && free[i - 1])
+                    || (col + 1 < width && free[i + 1])
+                    || (row > 0 && free[i - width])
+                    || (row + 1 < height && free[i + width]))
+        }));
         GroundTruth {
             spec: *spec,
             near: near_offsets(spec),
