@@ -25,7 +25,14 @@
 //!   `1e-6` rad, tested with a dot product against the span's middle
 //!   direction, no arc tangent), far more than the two refinements of a
 //!   crossing differ (`1e-12`): on the office floor below, 22 of its
-//!   39 M refinements were of such crossings. The parametric refinement
+//!   39 M refinements were of such crossings. A crossing whose stand-in
+//!   circles cross well above the angle (by one and a half times the
+//!   pair's margin) and lie well inside both spans (by 0.02 rad) skips
+//!   the look: on the floor's 80 k echoes that is 0.70 M of its 1.16 M
+//!   crossings, none of which the refinement then dropped, and the
+//!   method took 4-6 % less time (1.5 % at 1.05 M); the crossings are
+//!   the same either way, as every refined crossing is decided by the
+//!   exact tests. The parametric refinement
 //!   still gives the parameters of those kept, so the points keep their
 //!   bits (the
 //!   plane's own parameters differ by about `1e-12`, which moved a
@@ -407,13 +414,16 @@ impl SpanScreen {
 /// with the arc's span about its centre: the unit direction from the
 /// centre to the arc's mid-point, and the cosine of the arc's half-span
 /// about that centre (widened by a margin for ellipses), the cheap span
-/// test of the prefilter.
+/// test of the prefilter; and, for ellipses, the cosine of the half-span
+/// narrowed by that margin, within which a crossing is well inside the
+/// span (see [`SureKept`]).
 #[derive(Debug, Clone, Copy)]
 struct StandCircle {
     centre: Point2,
     radius: f64,
     mid_dir: Vector2,
     cos_half_span: f64,
+    cos_inner_span: f64,
 }
 
 /// Bounds on how far an arc's stand-in circle strays from it, rounded up
@@ -514,8 +524,9 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
     let mid = arc.point_at((arc.start + arc.end) / 2.0);
     let to_mid = mid - circle_centre;
     let mid_dir = to_mid / to_mid.norm().max(1e-300);
-    let half = if exact_circle {
-        span / 2.0 + 1e-9
+    let (half, inner) = if exact_circle {
+        // Paired with an ellipse, the crossing moves along the circle.
+        (span / 2.0 + 1e-9, span / 2.0 - SURE_SPAN_MARGIN)
     } else {
         let e = arc.point_at(arc.start) - circle_centre;
         let f = arc.point_at(arc.end) - circle_centre;
@@ -524,13 +535,19 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
                 .atan2(mid_dir.dot(&v))
                 .abs()
         };
-        h(e).max(h(f)) + SPAN_MARGIN
+        let half = h(e).max(h(f));
+        (half + SPAN_MARGIN, half - SURE_SPAN_MARGIN)
     };
-    let cos_half_span = if half >= std::f64::consts::PI {
-        -2.0
-    } else {
-        half.cos()
+    let cos_of = |half: f64| {
+        if half >= std::f64::consts::PI {
+            -2.0
+        } else {
+            half.cos()
+        }
     };
+    let cos_half_span = cos_of(half);
+    // No span is well inside a negative half-span (nor NaN's).
+    let cos_inner_span = if inner > 0.0 { cos_of(inner) } else { 2.0 };
     // The foci lie on the larger axis, `sqrt(p^2 - q^2)` either side.
     let (major, minor) = (arc.a.max(arc.b), arc.a.min(arc.b));
     let (ux, uy) = if arc.a >= arc.b {
@@ -549,6 +566,7 @@ fn prepare(arc: &Arc) -> Option<Prepared> {
             radius: circle_radius,
             mid_dir,
             cos_half_span,
+            cos_inner_span,
         },
         exact_circle,
         axis_sin,
@@ -711,23 +729,55 @@ fn clearly_dropped(a: &Prepared, b: &Prepared, p: Point2, th: &Threshold) -> boo
 /// Span margin of the prefilter for arcs that are not exact circles,
 /// radians: far more than a stand-in circle's crossing can move.
 const SPAN_MARGIN: f64 = 0.1;
+/// How far inside both spans a stand-in crossing is taken to be kept
+/// ([`SureKept`]), radians about the circles' centres: ten times how far
+/// the crossings of the office floor's crosstalk ellipses (20 degrees
+/// either side, foci 9 cm apart) move from their stand-ins'.
+const SURE_SPAN_MARGIN: f64 = 0.02;
 /// Angle margin of the prefilter for pairs with an ellipse, radians.
 const ANGLE_MARGIN: f64 = 0.05;
+
+/// Whether a stand-in crossing is taken to be kept: its circles cross
+/// [`ANGLE_MARGIN`] or more above the threshold, and it lies
+/// [`SPAN_MARGIN`] or more inside both spans about the circles' centres,
+/// far beyond where the exact crossing can be (a few millimetres and
+/// milliradians away on the office floor's crosstalk ellipses). Such a
+/// crossing goes to the parametric refinement without the look in the
+/// plane ([`clearly_dropped`]), which would only confirm it: nearly all
+/// of them are kept. Only the work changes: every crossing refined is
+/// still decided by the exact tests, as [`crossings_with`] without the
+/// look decides all of them (the same crossings, tested).
+type SureKept = bool;
 
 /// Cheap test on the stand-in circles' crossing `p`: could it be a
 /// transversal crossing within both spans? Exact for two circles (up to
 /// rounding; the exact tests follow), conservative with margins otherwise.
-fn may_cross(a: &StandCircle, b: &StandCircle, p: &Point2, tan_min: f64) -> bool {
+/// `Some` where it could, with whether it is taken to be kept
+/// ([`SureKept`], at angles with a tangent of `tan_sure` or more).
+#[inline]
+fn may_cross(
+    a: &StandCircle,
+    b: &StandCircle,
+    p: &Point2,
+    tan_min: f64,
+    tan_sure: f64,
+) -> Option<SureKept> {
     let u = p - a.centre;
     let v = p - b.centre;
-    if u.dot(&a.mid_dir) < a.cos_half_span * a.radius
-        || v.dot(&b.mid_dir) < b.cos_half_span * b.radius
-    {
-        return false;
+    let (along_a, along_b) = (u.dot(&a.mid_dir), v.dot(&b.mid_dir));
+    if along_a < a.cos_half_span * a.radius || along_b < b.cos_half_span * b.radius {
+        return None;
     }
     // The tangents are normal to the radii: their angle is the radii's.
     let (cross, dot) = cross_dot(&u, &v);
-    cross >= tan_min * dot
+    if cross < tan_min * dot {
+        return None;
+    }
+    Some(
+        cross >= tan_sure * dot
+            && along_a >= a.cos_inner_span * a.radius
+            && along_b >= b.cos_inner_span * b.radius,
+    )
 }
 
 /// The transversality threshold and the prefilter's bounds, worked out
@@ -814,6 +864,17 @@ impl Threshold {
         cross.atan2(dot) > self.min_angle
     }
 
+    /// The tangent of the circles' crossing angle above which a pair with
+    /// margin `m` is taken to be kept ([`SureKept`]): about `tan(min +
+    /// 1.5 m)`, infinite where the tangent cannot decide.
+    #[inline]
+    fn tan_sure(&self, m: f64) -> f64 {
+        if !self.tan_decides {
+            return f64::INFINITY;
+        }
+        self.tan_min + 1.5 * m * self.sec2_min
+    }
+
     /// The largest cosine of the circles' crossing angle a pair with
     /// margin `m` may have.
     #[inline]
@@ -854,8 +915,8 @@ fn prefiltered_crossings(
     b: &StandCircle,
     margin: f64,
     th: &Threshold,
-) -> ([Point2; 2], usize) {
-    let mut kept = [a.centre; 2];
+) -> ([(Point2, SureKept); 2], usize) {
+    let mut kept = [(a.centre, false); 2];
     if !circles_may_cross(a.centre, a.radius, b.centre, b.radius, th.cos_limit(margin)) {
         return (kept, 0);
     }
@@ -863,8 +924,8 @@ fn prefiltered_crossings(
     let tan_min = th.tan_limit(margin);
     let mut k = 0;
     for p in &pts[..n] {
-        if may_cross(a, b, p, tan_min) {
-            kept[k] = *p;
+        if let Some(sure) = may_cross(a, b, p, tan_min, th.tan_sure(margin)) {
+            kept[k] = (*p, sure);
             k += 1;
         }
     }
@@ -878,7 +939,8 @@ fn transversal_crossings(a: &Prepared, b: &Prepared, th: &Threshold, out: &mut V
 
 /// [`transversal_crossings`], with the prefilter on the stand-in circles
 /// and the look in the plane ([`locate`]) each left out when false (for
-/// tests: neither changes the crossings).
+/// tests: neither changes the crossings). With both, the look is left
+/// out for the crossings taken to be kept ([`SureKept`]).
 fn crossings_with(
     a: &Prepared,
     b: &Prepared,
@@ -892,9 +954,11 @@ fn crossings_with(
         prefiltered_crossings(&a.circle, &b.circle, a.stand_in.margin(&b.stand_in, th), th)
     } else {
         let (ca, cb) = (&a.circle, &b.circle);
-        crate::geometry::circle_intersections(ca.centre, ca.radius, cb.centre, cb.radius)
+        let (pts, n) =
+            crate::geometry::circle_intersections(ca.centre, ca.radius, cb.centre, cb.radius);
+        (pts.map(|p| (p, false)), n)
     };
-    for p in &pts[..n] {
+    for (p, sure) in &pts[..n] {
         let (t1, t2) = if exact {
             // The radii there, whose angle is the tangents'.
             if !th.transversal(&(p - a.circle.centre), &(p - b.circle.centre)) {
@@ -902,7 +966,7 @@ fn crossings_with(
             }
             (parameter_of(a, p), parameter_of(b, p))
         } else {
-            if screen && clearly_dropped(a, b, *p, th) {
+            if screen && !sure && clearly_dropped(a, b, *p, th) {
                 continue;
             }
             match refine(a, b, parameter_of(a, p), parameter_of(b, p)) {
@@ -1965,20 +2029,32 @@ mod tests {
         let prepared: Vec<Prepared> = arcs.iter().filter_map(prepare).collect();
         let (mut with, mut without) = (Vec::new(), Vec::new());
         let mut kept = 0;
+        // Crossings with an ellipse that skip the look in the plane
+        // ([`SureKept`]) and that take it.
+        let (mut sure, mut looked) = (0, 0);
         for min_deg in [0.0f64, 3.0, 10.0, 30.0] {
             let min = Threshold::new(min_deg.to_radians());
             for i in 0..prepared.len() {
                 for j in i + 1..prepared.len() {
+                    let (a, b) = (&prepared[i], &prepared[j]);
                     with.clear();
                     without.clear();
-                    crossings_with(&prepared[i], &prepared[j], &min, true, true, &mut with);
-                    crossings_with(&prepared[i], &prepared[j], &min, false, true, &mut without);
+                    crossings_with(a, b, &min, true, true, &mut with);
+                    crossings_with(a, b, &min, false, true, &mut without);
                     assert_eq!(with, without, "arcs {i} {j}");
                     kept += with.len();
+                    if !(a.exact_circle && b.exact_circle) {
+                        let margin = a.stand_in.margin(&b.stand_in, &min);
+                        let (pts, n) = prefiltered_crossings(&a.circle, &b.circle, margin, &min);
+                        for &(_, s) in &pts[..n] {
+                            (sure, looked) = (sure + usize::from(s), looked + usize::from(!s));
+                        }
+                    }
                 }
             }
         }
         assert!(kept > 200, "{kept}");
+        assert!(sure > 50 && looked > 50, "{sure} sure, {looked} looked at");
     }
 
     /// The look in the plane drops only crossings the parametric
