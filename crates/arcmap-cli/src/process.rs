@@ -558,8 +558,9 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         }
     }
     // The scores and the pictures are independent: computed side by side,
-    // each on all threads (a score is mostly a distance transform, in
-    // parallel itself), and written in order after.
+    // each on all threads, and written in order after. (Building the
+    // truth beside the pictures too was no faster on the 1.05 M floor,
+    // and held more at once.)
     let (methods, encoded) = rayon::join(
         || {
             use rayon::prelude::*;
