@@ -558,14 +558,15 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
         }
     }
     // The scores and the pictures are independent: computed side by side,
-    // each on all threads, and written in order after. (Building the
-    // truth beside the pictures too was no faster on the 1.05 M floor,
-    // and held more at once.)
+    // the pictures on all threads, and written in order after. One score
+    // at a time (each is parallel within): on grids finer than 5 mm a
+    // score takes a distance transform of its map, 16 bytes a cell.
+    // (Building the truth beside the pictures too was no faster on the
+    // 1.05 M floor, and held more at once.)
     let (methods, encoded) = rayon::join(
         || {
-            use rayon::prelude::*;
             outcomes
-                .par_iter()
+                .iter()
                 .map(|o| method_report(o, &params, truth.as_ref()))
                 .collect::<anyhow::Result<Vec<_>>>()
         },

@@ -281,9 +281,13 @@ const BU_PEAK_CELL_BYTES: u64 = 2 * (8 + 4) + 4;
 /// The maps of the seven methods kept for the report: six of one byte a
 /// cell and BU's f32.
 const MAPS_CELL_BYTES: u64 = 6 + 4;
-/// Scoring: the truth raster and masks (a byte each) and the distance
-/// transform (f64).
-const SCORING_CELL_BYTES: u64 = 2 + 8;
+/// Scoring ([`crate::metrics::GroundTruth`], one map scored at a time):
+/// the truth's walls and two regions (a byte each) and the distance to
+/// its faces (f64), then a map's occupancy (a byte) and, on grids finer
+/// than 5 mm, its distance transform (f64 and the f64 column pass). The
+/// truth's own transform, while it is built (its walls, faces and two
+/// f64 arrays), is within that.
+const SCORING_CELL_BYTES: u64 = 3 + 8 + 1 + 16;
 /// A picture being encoded: RGB, and the encoder's output.
 const PICTURE_CELL_BYTES: u64 = 3 + 1;
 
@@ -867,7 +871,7 @@ mod tests {
         let groups = Params::default();
         let single = Params::for_votes(Doi::Cols);
         // Linear in cells; DM's four groups (and their copies) cost 16 B a cell.
-        assert_eq!(run_bytes(&spec, &groups), 72 * 860 * 710);
+        assert_eq!(run_bytes(&spec, &groups), 90 * 860 * 710);
         assert_eq!(
             run_bytes(&spec, &groups) - run_bytes(&spec, &single),
             14 * 860 * 710
