@@ -292,32 +292,13 @@ impl GroundTruth {
         let faces = indices_of(&face_mask);
         drop(face_mask);
         let inside = Inside::new(&world.bounds, spec);
-        // Row by row: a cell's column and row without a division a cell.
-        let by_rows = |cell: &(dyn Fn(usize, usize, usize) -> bool + Sync)| -> Vec<bool> {
-            let mut mask = vec![false; spec.len()];
-            mask.par_chunks_mut(width.max(1))
-                .enumerate()
-                .for_each(|(row, line)| {
-                    for (col, m) in line.iter_mut().enumerate() {
-                        *m = cell(row * width + col, col, row);
-                    }
-                });
-            mask
-        };
         let near_wall = dilate3(&walls, width, height);
-        let far_from_walls =
-            by_rows(&|i, col, row| !near_wall[i] && inside.rows[row] && inside.cols[col]);
+        let far_from_walls = mask_by_rows(spec, &|i, col, row| {
+            !near_wall[i] && inside.rows[row] && inside.cols[col]
+        });
         drop(near_wall);
-        let free = by_rows(&|i, col, row| !walls[i] && inside.rows[row] && inside.cols[col]);
-        // The surface layer: a wall cell with free space beside it
-        // (4-neighbours on the grid).
-        let surface = indices_of(&by_rows(&|i, col, row| {
-            walls[i]
-                && ((col > 0 && free[i - 1])
-                    || (col + 1 < width && free[i + 1])
-                    || (row > 0 && free[i - width])
-                    || (row + 1 < height && free[i + width]))
-        }));
+        let (free, surface) = journal_regions(&walls, spec, &inside);
+        let surface = indices_of(&surface);
         GroundTruth {
             spec: *spec,
             near: near_offsets(spec),
@@ -403,15 +384,8 @@ impl GroundTruth {
             within2 += usize::from(d2 <= tol2);
             within5 += usize::from(d2 <= tol5);
         }
-        let left_empty = |region: &[bool]| {
-            region
-                .par_iter()
-                .zip(occupied.par_iter())
-                .filter(|&(&r, &o)| r && !o)
-                .count()
-        };
-        let empty_kept = left_empty(&self.far_from_walls);
-        let free_kept = left_empty(&self.free);
+        let empty_kept = in_region(&self.far_from_walls, &occupied, false);
+        let free_kept = in_region(&self.free, &occupied, false);
         let full_hit = self.surface.iter().filter(|&&i| occupied[i]).count();
 
         // In index order, as a sum's bits depend on it.
@@ -444,6 +418,41 @@ impl GroundTruth {
             occupied_cells,
         }
     }
+}
+
+/// A mask on `spec` whose cell `i` (at `col`, `row`) is `cell(i, col,
+/// row)`, row by row in parallel: a cell's column and row without a
+/// division a cell.
+fn mask_by_rows(spec: &GridSpec, cell: &(dyn Fn(usize, usize, usize) -> bool + Sync)) -> Vec<bool> {
+    let width = spec.width;
+    let mut mask = vec![false; spec.len()];
+    mask.par_chunks_mut(width.max(1))
+        .enumerate()
+        .for_each(|(row, line)| {
+            for (col, m) in line.iter_mut().enumerate() {
+                *m = cell(row * width + col, col, row);
+            }
+        });
+    mask
+}
+
+/// The journal's regions on `spec` (see the module docs) as masks: the
+/// empty one, cells inside the bounds that are not wall, and the full
+/// one, the walls' surface layer (wall cells with a 4-neighbour in the
+/// empty region).
+fn journal_regions(walls: &[bool], spec: &GridSpec, inside: &Inside) -> (Vec<bool>, Vec<bool>) {
+    let (width, height) = (spec.width, spec.height);
+    let free = mask_by_rows(spec, &|i, col, row| {
+        !walls[i] && inside.rows[row] && inside.cols[col]
+    });
+    let surface = mask_by_rows(spec, &|i, col, row| {
+        walls[i]
+            && ((col > 0 && free[i - 1])
+                || (col + 1 < width && free[i + 1])
+                || (row > 0 && free[i - width])
+                || (row + 1 < height && free[i + width]))
+    });
+    (free, surface)
 }
 
 /// The squared distances, in cells, within which a face cell counts as
@@ -490,6 +499,15 @@ fn indices_of(mask: &[bool]) -> Vec<usize> {
         .filter(|&(_, &m)| m)
         .map(|(i, _)| i)
         .collect()
+}
+
+/// The cells of `region` whose occupancy is `occupancy`.
+fn in_region(region: &[bool], occupied: &[bool], occupancy: bool) -> usize {
+    region
+        .par_iter()
+        .zip(occupied.par_iter())
+        .filter(|&(&r, &o)| r && o == occupancy)
+        .count()
 }
 
 /// A mask's set cells.
@@ -545,33 +563,10 @@ pub fn journal_rates(
     spec: &GridSpec,
     world: &World,
 ) -> DetectionRates {
-    let inside = Inside::new(&world.bounds, spec);
-    let inside = |col: usize, row: usize| inside.rows[row] && inside.cols[col];
-    let free = |col: usize, row: usize| !truth[spec.index(col, row)] && inside(col, row);
-    let (mut full, mut full_hit, mut empty, mut empty_kept) = (0usize, 0usize, 0usize, 0usize);
-    for row in 0..spec.height {
-        for col in 0..spec.width {
-            let i = spec.index(col, row);
-            if truth[i] {
-                // The surface layer: a wall cell with free space beside it
-                // (4-neighbours on the grid).
-                let surface = (col > 0 && free(col - 1, row))
-                    || (col + 1 < spec.width && free(col + 1, row))
-                    || (row > 0 && free(col, row - 1))
-                    || (row + 1 < spec.height && free(col, row + 1));
-                if surface {
-                    full += 1;
-                    full_hit += usize::from(occupied[i]);
-                }
-            } else if inside(col, row) {
-                empty += 1;
-                empty_kept += usize::from(!occupied[i]);
-            }
-        }
-    }
+    let (free, surface) = journal_regions(truth, spec, &Inside::new(&world.bounds, spec));
     DetectionRates {
-        full_pct: pct(full_hit, full),
-        empty_pct: pct(empty_kept, empty),
+        full_pct: pct(in_region(&surface, occupied, true), count(&surface)),
+        empty_pct: pct(in_region(&free, occupied, false), count(&free)),
     }
 }
 

@@ -7,8 +7,8 @@
 
 use arcmap_core::geometry::Segment;
 use arcmap_core::metrics::{
-    distance_transform, evaluate, evaluate_processed, first_max_index, journal_rates,
-    line_measures, GroundTruth, Measures,
+    distance_transform, evaluate, evaluate_processed, first_max_index, line_measures, GroundTruth,
+    Measures,
 };
 use arcmap_core::world::{Scoring, Strip, StripLines};
 use arcmap_core::{Aabb, BinaryMap, GridSpec, Map, Point2, World};
@@ -325,7 +325,27 @@ fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measu
             }
         }
     }
-    let journal = journal_rates(&occupied, &truth, &spec, world);
+    // The journal's regions: inside and not wall; wall with such a cell
+    // among its 4-neighbours.
+    let free = |col: usize, row: usize| !truth[spec.index(col, row)] && inside(col, row);
+    let (mut full, mut full_hit, mut open, mut open_kept) = (0, 0, 0, 0);
+    for row in 0..h {
+        for col in 0..w {
+            let i = spec.index(col, row);
+            let surface = truth[i]
+                && ((col > 0 && free(col - 1, row))
+                    || (col + 1 < w && free(col + 1, row))
+                    || (row > 0 && free(col, row - 1))
+                    || (row + 1 < h && free(col, row + 1)));
+            if surface {
+                full += 1;
+                full_hit += usize::from(occupied[i]);
+            } else if free(col, row) {
+                open += 1;
+                open_kept += usize::from(!occupied[i]);
+            }
+        }
+    }
     let mut err_sum = 0.0;
     let mut occupied_cells = 0;
     for i in (0..spec.len()).filter(|&i| occupied[i]) {
@@ -343,8 +363,8 @@ fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measu
         wall_within_5cm_pct: share(within(tol5), face_cells.len()),
         mean_cell_error_cm: (occupied_cells > 0 && !face_cells.is_empty())
             .then(|| err_sum / occupied_cells as f64),
-        full_correct_detection_pct: journal.full_pct,
-        empty_correct_detection_pct: journal.empty_pct,
+        full_correct_detection_pct: share(full_hit, full),
+        empty_correct_detection_pct: share(open_kept, open),
         occupied_cells,
     }
 }
