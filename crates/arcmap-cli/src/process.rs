@@ -73,7 +73,7 @@ pub struct ProcessArgs {
     /// sensor's reach (the log's recording window; 8.07 m for the default
     /// sensor) in a world longer than twice that, else `line` (every
     /// thesis world).
-    #[arg(long, value_name = "M|line")]
+    #[arg(long, value_name = "M|line", allow_negative_numbers = true)]
     pub dm_window: Option<String>,
     /// DM: equal maxima of a scan line go to the first in scan order (the
     /// thesis's, the default) or by the curvature of their arcs (chapter 5).
@@ -84,7 +84,7 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "published|thesis")]
     pub atm_variant: Option<String>,
     /// ATM: smallest crossing angle of a transversal intersection, degrees.
-    #[arg(long, value_name = "DEG")]
+    #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
     pub min_crossing_angle: Option<f64>,
     /// ATM: most partners per arc, the most recent earlier arcs that
     /// cross it (default 16, which bounds the work where echoes pile up);
@@ -92,10 +92,10 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "N")]
     pub atm_partners: Option<usize>,
     /// Padding of the grid around the world's bounds, metres (thesis: 2.5).
-    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_PADDING)]
+    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_PADDING, allow_negative_numbers = true)]
     pub grid_padding: f64,
     /// Cell size, metres (thesis: 0.01).
-    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION)]
+    #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_RESOLUTION, allow_negative_numbers = true)]
     pub resolution: f64,
     /// Also write each map as a Nav2 map_server pair, `<method>.yaml` +
     /// `<method>.pgm`, into this folder (replaced whole, as --out).

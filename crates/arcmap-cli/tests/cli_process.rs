@@ -994,6 +994,48 @@ fn unknown_flag_values_are_refused() {
     );
 }
 
+#[test]
+fn negative_lengths_and_angles_are_named_by_their_own_checks() {
+    // A negative value reaches arcmap's check of the flag, whose error says
+    // what the value must be, not clap's "unexpected argument '-1'".
+    let out = scratch().join("err-negative");
+    let log = room1_log().to_str().unwrap();
+    for (flag, value, says) in [
+        (
+            "--resolution",
+            "-1",
+            "resolution must be a positive number of metres",
+        ),
+        (
+            "--grid-padding",
+            "-0.5",
+            "padding must be a non-negative number of metres",
+        ),
+        ("--dm-window", "-3", "--dm-window must be a positive length"),
+        (
+            "--min-crossing-angle",
+            "-5",
+            "--min-crossing-angle must lie in [0, 90]",
+        ),
+    ] {
+        fails(
+            &[
+                "process",
+                "-i",
+                log,
+                "-m",
+                "vt",
+                flag,
+                value,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            says,
+        );
+    }
+}
+
 /// `arcmap simulate SIM_ARGS -o DIR/NAME`; returns the log's path.
 fn simulated_log(dir: &Path, name: &str, sim_args: &[&str]) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
