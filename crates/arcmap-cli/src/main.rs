@@ -70,13 +70,19 @@ use clap::{Parser, Subcommand};
 struct Cli {
     /// Worker threads for simulation and processing [default: one per core,
     /// or RAYON_NUM_THREADS]. Outputs are the same with any number.
-    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..))]
+    #[arg(long, global = true, value_parser = clap::value_parser!(u16).range(1..), allow_negative_numbers = true)]
     threads: Option<u16>,
     /// Memory budget for grids, maps, the thesis sensor's world raster and
     /// decoded pictures: bytes, or with a suffix K, M, G, T (powers of
     /// 1024), e.g. 512M or 8G. A run whose estimate exceeds it is refused
     /// before anything is allocated, with the estimate in the error.
-    #[arg(long, global = true, value_name = "SIZE", default_value = "4G")]
+    #[arg(
+        long,
+        global = true,
+        value_name = "SIZE",
+        default_value = "4G",
+        allow_negative_numbers = true
+    )]
     max_memory: arcmap_core::budget::MemoryBudget,
     #[command(subcommand)]
     command: Command,

@@ -47,13 +47,13 @@ pub struct ProcessArgs {
     pub out: PathBuf,
     /// VT: keep cells with at least T votes (thesis: 4 indoors, 5 in
     /// example 2).
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", allow_negative_numbers = true)]
     pub threshold: Option<u16>,
     /// MP: thinning (bwmorph 'thin') or opening with a 3x3 square.
     #[arg(long, value_name = "thin|open")]
     pub mp_op: Option<String>,
     /// MP: number of iterations (thesis: thinning x4 indoors).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub iterations: Option<u32>,
     /// DM: direction of interest: groups (the four Cartesian sub-maps,
     /// indoors), rows, cols (all echoes in one map, scanned per row / per
@@ -64,7 +64,7 @@ pub struct ProcessArgs {
     pub doi: Option<String>,
     /// DM: passes of bridge + dilate after the maximum (thesis: 0 indoors,
     /// 2 in the chapter 3 examples).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub dm_post_passes: Option<u32>,
     /// DM at floor scale: the maximum within windows of this many metres
     /// along each scan line (the sensor's reach, a room's size), or `line`
@@ -89,7 +89,7 @@ pub struct ProcessArgs {
     /// ATM: most partners per arc, the most recent earlier arcs that
     /// cross it (default 16, which bounds the work where echoes pile up);
     /// 0 for all of them, as the thesis and `arcmap reproduce` do.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub atm_partners: Option<usize>,
     /// Padding of the grid around the world's bounds, metres (thesis: 2.5).
     #[arg(long, value_name = "M", default_value_t = GridSpec::THESIS_PADDING, allow_negative_numbers = true)]

@@ -68,7 +68,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
     /// Seeds per scenario: the simulation runs with seeds 0..N.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000), allow_negative_numbers = true)]
     pub seeds: u64,
     /// Output folder for tables.md, report.json and the PNG sheets; created
     /// if missing (its parent must exist).

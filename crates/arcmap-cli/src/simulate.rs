@@ -29,7 +29,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub planner: Option<String>,
     /// Seed of every random draw (noise); the same seed gives the same bytes.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     pub seed: u64,
     /// Output file, or `-` for standard output. Default: standard output if
     /// it is not a terminal, else <world>-<planner>-seed<N>.mcap here.

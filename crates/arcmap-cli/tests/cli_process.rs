@@ -1034,6 +1034,31 @@ fn negative_lengths_and_angles_are_named_by_their_own_checks() {
             says,
         );
     }
+    // Counts and sizes: clap's parse error, which names the flag.
+    for flag in [
+        "--threshold",
+        "--iterations",
+        "--dm-post-passes",
+        "--atm-partners",
+        "--threads",
+        "--max-memory",
+    ] {
+        fails(
+            &[
+                "process",
+                "-i",
+                log,
+                "-m",
+                "vt",
+                flag,
+                "-4",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &out,
+            &format!("invalid value '-4' for '{flag}"),
+        );
+    }
 }
 
 /// `arcmap simulate SIM_ARGS -o DIR/NAME`; returns the log's path.

@@ -357,6 +357,20 @@ fn bad_command_lines_are_one_error_line_and_exit_1() {
     // The missing argument is named on that line.
     let out = arcmap().arg("simulate").output().unwrap();
     assert!(stderr_of(&out).contains("--world"));
+    // So is a negative count: clap's "unexpected argument '-1'" did not.
+    for (args, flag) in [
+        (
+            vec!["simulate", "--world", "room1", "--seed", "-1"],
+            "--seed",
+        ),
+        (vec!["reproduce", "--seeds", "-2"], "--seeds"),
+    ] {
+        let out = arcmap().args(&args).stdin(Stdio::null()).output().unwrap();
+        assert_one_error_line(
+            &out,
+            &format!("invalid value '{}' for '{flag}", args[args.len() - 1]),
+        );
+    }
     // Help and version are answers, not errors.
     for flag in ["--help", "--version"] {
         let out = arcmap().arg(flag).output().unwrap();
