@@ -991,8 +991,12 @@ fn crossings_with(
 /// boxes miss the query's). On the office floor of `benches/scale.rs`
 /// (arcs up to 8 m away, 3 m long), 0.32 M arcs, the whole index took
 /// 214 MB with 2 m buckets and 257 MB with 1 m ones, in the same time;
-/// 0.5 m took more memory and no less time, 0.25 m 10 % more time.
-pub const BUCKET_EDGE: f64 = 2.0;
+/// 0.5 m took more memory and no less time, 0.25 m 10 % more time. At
+/// 1.05 M arcs (stop 27, five rounds side by side), 4 m took 671 MB
+/// against 730 MB for 2 m (3 m 686 MB, 6 m 651 MB) and 6.8-8.5 s against
+/// 7.0-8.1 s, within the noise; 6 m and 8 m were slower, and at 80 k arcs
+/// 8 m missed the first-level cache 15 % more often.
+pub const BUCKET_EDGE: f64 = 4.0;
 
 /// An arc whose box covers more buckets than this is listed once, in a list
 /// every query scans, and scans all earlier arcs itself: the index's memory
@@ -1692,9 +1696,18 @@ mod tests {
         };
         let narrow = index_bytes(&[arc(0.2, 0.4)]);
         let wide = index_bytes(&[arc(1.5, 7.0)]);
-        // The wide arc's box covers about 15 x 15 half-metre buckets, the
-        // narrow one's one or two.
-        assert!(wide - narrow >= 4 * 150, "{narrow} {wide}");
+        // One entry per bucket of the lattice that the box covers: the
+        // wide arc's box (about 14 x 10 m) covers several, the narrow
+        // one's (under a metre, at the lattice's corner) one.
+        let buckets = |arc: &Arc| {
+            let (x0, y0, x1, y1) = bucket_range(&prepare(arc).unwrap().bounds()).unwrap();
+            ((x1 - x0 + 1) * (y1 - y0 + 1)) as u64
+        };
+        let (n, w) = (buckets(&arc(0.2, 0.4)), buckets(&arc(1.5, 7.0)));
+        assert_eq!(n, 1);
+        assert!(w >= 9, "{w}");
+        let entry = std::mem::size_of::<Entry>() as u64;
+        assert_eq!(wide - narrow, (w - n) * entry, "{narrow} {wide}");
         let many = vec![arc(1.5, 7.0); 1000];
         assert_eq!(index_bytes(&many), 1000 * wide);
         let budget = crate::budget::MemoryBudget::new(999 * wide);
