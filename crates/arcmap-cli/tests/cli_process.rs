@@ -995,46 +995,36 @@ fn unknown_flag_values_are_refused() {
 }
 
 #[test]
-fn negative_lengths_and_angles_are_named_by_their_own_checks() {
+fn negative_values_are_named_by_their_flags_checks() {
     // A negative value reaches arcmap's check of the flag, whose error says
-    // what the value must be, not clap's "unexpected argument '-1'".
+    // what the value must be, or clap's parse, which names the flag; not
+    // clap's "unexpected argument '-1'".
     let out = scratch().join("err-negative");
     let log = room1_log().to_str().unwrap();
-    for (flag, value, says) in [
+    let clap_parse = |flag: &str| format!("invalid value '-4' for '{flag}");
+    let mut cases = vec![
         (
             "--resolution",
             "-1",
-            "resolution must be a positive number of metres",
+            "resolution must be a positive number of metres".to_string(),
         ),
         (
             "--grid-padding",
             "-0.5",
-            "padding must be a non-negative number of metres",
+            "padding must be a non-negative number of metres".into(),
         ),
-        ("--dm-window", "-3", "--dm-window must be a positive length"),
+        (
+            "--dm-window",
+            "-3",
+            "--dm-window must be a positive length".into(),
+        ),
         (
             "--min-crossing-angle",
             "-5",
-            "--min-crossing-angle must lie in [0, 90]",
+            "--min-crossing-angle must lie in [0, 90]".into(),
         ),
-    ] {
-        fails(
-            &[
-                "process",
-                "-i",
-                log,
-                "-m",
-                "vt",
-                flag,
-                value,
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &out,
-            says,
-        );
-    }
-    // Counts and sizes: clap's parse error, which names the flag.
+    ];
+    // Counts and sizes.
     for flag in [
         "--threshold",
         "--iterations",
@@ -1043,21 +1033,21 @@ fn negative_lengths_and_angles_are_named_by_their_own_checks() {
         "--threads",
         "--max-memory",
     ] {
-        fails(
-            &[
-                "process",
-                "-i",
-                log,
-                "-m",
-                "vt",
-                flag,
-                "-4",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &out,
-            &format!("invalid value '-4' for '{flag}"),
-        );
+        cases.push((flag, "-4", clap_parse(flag)));
+    }
+    for (flag, value, says) in cases {
+        let args = [
+            "process",
+            "-i",
+            log,
+            "-m",
+            "vt",
+            flag,
+            value,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        fails(&args, &out, &says);
     }
 }
 
