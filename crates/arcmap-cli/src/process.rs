@@ -19,7 +19,7 @@ use arcmap_core::dm::Doi;
 use arcmap_core::metrics::{GroundTruth, Measures};
 use arcmap_core::mp::MpOp;
 use arcmap_core::process::{self, DmLayout, Method, Outcome, Params, Prepared};
-use arcmap_core::{EchoSet, GridSpec, Point2, VoteGrid};
+use arcmap_core::{Aabb, EchoSet, GridError, GridSpec, Point2, VoteGrid};
 use serde::Serialize;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -181,6 +181,25 @@ fn read_input(args: &ProcessArgs) -> anyhow::Result<Input> {
         set: Box::new(log.set),
         name: path.display().to_string(),
         bag_frame: log.bag_frame,
+    })
+}
+
+/// The grid around a log's world; one past the cell limit (a building at
+/// the thesis's 1 cm) is refused with the finest cell size of the 1-2-5
+/// series that fits, so the error says what to run instead.
+fn lay_out_grid(bounds: &Aabb, padding: f64, resolution: f64) -> anyhow::Result<GridSpec> {
+    GridSpec::around(bounds, padding, resolution).map_err(|e| {
+        let hint = match e {
+            GridError::TooLarge { .. } => [
+                0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0,
+            ]
+            .into_iter()
+            .filter(|&r| r > resolution)
+            .find(|&r| GridSpec::around(bounds, padding, r).is_ok())
+            .map(|r| format!("; --resolution {r} or coarser fits")),
+            GridError::Invalid(_) => None,
+        };
+        anyhow::anyhow!("cannot lay out the grid: {e}{}", hint.unwrap_or_default())
     })
 }
 
@@ -456,12 +475,11 @@ pub fn run(args: ProcessArgs) -> anyhow::Result<()> {
                 map_frame = f;
             }
             warnings.extend(duplicate_warning(&set));
-            let spec = GridSpec::around(
+            let spec = lay_out_grid(
                 &set.scenario.world.bounds,
                 args.grid_padding,
                 args.resolution,
-            )
-            .context("cannot lay out the grid")?;
+            )?;
             let mut params = Params::for_scenario(&set.scenario);
             let centre = match set.scenario.planner {
                 arcmap_core::PlannerKind::AngularScanner { centre } => centre,

@@ -750,7 +750,9 @@ fn a_grid_too_large_is_refused() {
             out.to_str().unwrap(),
         ],
         &out,
-        "too large",
+        // The line says what fits: room 1 with 2.5 m of padding is 8.6 m a
+        // side, 8,600 cells at 1 mm.
+        "too large (limit 268435456 cells); --resolution 0.001 or coarser fits",
     );
 }
 
