@@ -296,8 +296,9 @@ pub(crate) fn beam_of(
 }
 
 /// Rows per parallel block: large enough to amortise the per-block scan of
-/// the beams, small enough to balance two to many threads (16 and 8 were
-/// within noise of each other at 1 M echoes).
+/// the beams, small enough to balance two to many threads (8, 16, 32 and
+/// 64 were within noise of each other at 1 M echoes: 1.41-1.59 s of method
+/// time for 16, 1.50-1.54 s for 32, 1.53-1.63 s for 64).
 const ROW_BLOCK: usize = 16;
 
 /// Echoes whose beams are worked out and applied at a time: the beams of
