@@ -96,9 +96,14 @@
 //!
 //! # Scoring several maps
 //! [`GroundTruth`] holds what the measures need of a world on one grid
-//! (its rasters, the distance to its faces, its regions), so that the
+//! (its rasters, its face cells by block, its regions), so that the
 //! maps of one run are scored against one truth: [`evaluate`] builds one
-//! for its map. A map's part is then its occupied cells and, per face
+//! for its map. Each occupied cell's distance to the nearest face is
+//! looked for among the face cells of the blocks around it, ring by
+//! ring, until the next ring cannot hold a nearer one (the transform's
+//! value, exactly); a map with more than half its cells occupied reads
+//! them from one transform of the faces instead, kept for the maps after
+//! it. A map's part is then its occupied cells and, per face
 //! cell, the squared distance to the nearest of them where it is within
 //! the 5 cm tolerance (or 2 cells, whichever is farther): looked for
 //! among the few cells that near, nearest first, which gives the
@@ -115,6 +120,7 @@ use crate::map::{Map, Occupancy, ProcessedMap};
 use crate::world::{Scoring, Strip, StripLines, World};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::OnceLock;
 
 /// The success measures of one map. Field names are those of `report.json`.
 ///
@@ -251,10 +257,15 @@ pub struct GroundTruth {
     walls: Vec<bool>,
     /// The cells of [`World::face_raster`], ascending.
     faces: Vec<usize>,
+    /// The face cells by block, where a sparse map's occupied cells look
+    /// for their nearest face.
+    face_blocks: FaceBlocks,
     /// Per cell, the distance to the nearest face cell times the cell
     /// size in centimetres (`sqrt` of the squared transform, as the mean
-    /// cell error takes it).
-    to_face_cm: Vec<f64>,
+    /// cell error takes it): worked out for the first map dense enough
+    /// that one transform of the grid is cheaper than looking for each of
+    /// its cells' nearest face ([`DENSE_MAP`]).
+    to_face_cm: OnceLock<Vec<f64>>,
     /// The cell offsets within the farthest tolerance of a face cell
     /// (squared distance `max(2, tol5)`), nearest first, with their
     /// squared distances; `None` on grids so fine that there are more
@@ -284,11 +295,6 @@ impl GroundTruth {
         } else {
             world.face_raster(spec)
         };
-        let res_cm = spec.resolution * 100.0;
-        let mut to_face_cm = distance_transform(&face_mask, width, height);
-        to_face_cm
-            .par_iter_mut()
-            .for_each(|d| *d = d.sqrt() * res_cm);
         let faces = indices_of(&face_mask);
         drop(face_mask);
         let inside = Inside::new(&world.bounds, spec);
@@ -306,8 +312,9 @@ impl GroundTruth {
             far_from_walls_cells: count(&far_from_walls),
             free_cells: count(&free),
             walls,
+            face_blocks: FaceBlocks::new(&faces, spec),
             faces,
-            to_face_cm,
+            to_face_cm: OnceLock::new(),
             far_from_walls,
             surface,
             free,
@@ -388,15 +395,7 @@ impl GroundTruth {
         let free_kept = in_region(&self.free, &occupied, false);
         let full_hit = self.surface.iter().filter(|&&i| occupied[i]).count();
 
-        // In index order, as a sum's bits depend on it.
-        let mut occupied_cells = 0usize;
-        let mut err_sum = 0.0f64;
-        for (&o, &d) in occupied.iter().zip(&self.to_face_cm) {
-            if o {
-                occupied_cells += 1;
-                err_sum += d;
-            }
-        }
+        let (occupied_cells, err_sum) = self.face_errors(&occupied);
         let face_cells = self.faces.len();
 
         Measures {
@@ -417,6 +416,166 @@ impl GroundTruth {
             empty_correct_detection_pct: pct(free_kept, self.free_cells),
             occupied_cells,
         }
+    }
+}
+
+/// A map with more occupied cells than the grid's cells over this has its
+/// cells' distances to the faces read from one distance transform of the
+/// grid, kept for the maps after it; a sparser one looks for each of its
+/// cells' nearest face ([`FaceBlocks`]). On the 50 m floor at 2 cm (7.6 M
+/// cells, 1.05 M echoes) the maps hold 69 k (DM) to 1.53 M (VT) cells:
+/// looking for VT's took as long as the transform, which held 61 MB for
+/// the run and 122 MB while it was worked out. Looking instead, `process
+/// -m M` peaked 30 MB lower for VT, 50 MB for BU and 20-70 MB for DM, in
+/// the same time within the noise.
+const DENSE_MAP: usize = 2;
+
+impl GroundTruth {
+    /// The occupied cells of a map, and the sum of their distances to the
+    /// nearest face in centimetres, in index order (a sum's bits depend on
+    /// it); the sum is 0 where there are no faces (the mean is then not
+    /// defined).
+    fn face_errors(&self, occupied: &[bool]) -> (usize, f64) {
+        let cells = indices_of(occupied);
+        if self.faces.is_empty() {
+            return (cells.len(), 0.0);
+        }
+        let res_cm = self.spec.resolution * 100.0;
+        let sum = if cells.len() > self.spec.len() / DENSE_MAP {
+            let to_face_cm = self.to_face_cm.get_or_init(|| {
+                let mut mask = vec![false; self.spec.len()];
+                for &i in &self.faces {
+                    mask[i] = true;
+                }
+                let mut d = distance_transform(&mask, self.spec.width, self.spec.height);
+                d.par_iter_mut().for_each(|d| *d = d.sqrt() * res_cm);
+                d
+            });
+            cells.iter().map(|&i| to_face_cm[i]).sum()
+        } else {
+            let width = self.spec.width;
+            let errors: Vec<f64> = cells
+                .par_iter()
+                .map(|&i| {
+                    let d2 = self.face_blocks.nearest_d2(i % width, i / width);
+                    (d2 as f64).sqrt() * res_cm
+                })
+                .collect();
+            errors.iter().sum()
+        };
+        (cells.len(), sum)
+    }
+}
+
+/// Edge of a [`FaceBlocks`] block, in cells.
+const FACE_BLOCK: usize = 16;
+
+/// The face cells of a grid listed by square block of [`FACE_BLOCK`]
+/// cells, for the nearest face of a cell: the blocks around it ring by
+/// ring, until the next ring cannot hold a nearer one.
+#[derive(Debug, Clone)]
+struct FaceBlocks {
+    /// Blocks across and down.
+    across: usize,
+    down: usize,
+    /// Block `b`'s faces are `cells[start[b]..start[b + 1]]`.
+    start: Vec<u32>,
+    /// (column, row) of each face cell.
+    cells: Vec<(u32, u32)>,
+}
+
+impl FaceBlocks {
+    fn new(faces: &[usize], spec: &GridSpec) -> FaceBlocks {
+        let (across, down) = (
+            spec.width.div_ceil(FACE_BLOCK),
+            spec.height.div_ceil(FACE_BLOCK),
+        );
+        let block_of = |i: usize| {
+            let (col, row) = (i % spec.width, i / spec.width);
+            (row / FACE_BLOCK) * across + col / FACE_BLOCK
+        };
+        let mut start = vec![0u32; across * down + 1];
+        for &i in faces {
+            start[block_of(i) + 1] += 1;
+        }
+        for b in 0..across * down {
+            start[b + 1] += start[b];
+        }
+        let mut fill = start.clone();
+        let mut cells = vec![(0, 0); faces.len()];
+        for &i in faces {
+            let b = block_of(i);
+            cells[fill[b] as usize] = ((i % spec.width) as u32, (i / spec.width) as u32);
+            fill[b] += 1;
+        }
+        FaceBlocks {
+            across,
+            down,
+            start,
+            cells,
+        }
+    }
+
+    /// The squared distance, in cells, from (`col`, `row`) to the nearest
+    /// face cell (`u64::MAX` where there is none): the distance
+    /// transform's value there, exactly.
+    fn nearest_d2(&self, col: usize, row: usize) -> u64 {
+        let (bc, br) = (col / FACE_BLOCK, row / FACE_BLOCK);
+        // Rings of blocks farther than this hold none of the grid.
+        let last = bc.max(self.across - 1 - bc).max(br).max(self.down - 1 - br);
+        let mut best = u64::MAX;
+        let look = |x: usize, y: usize, best: &mut u64| {
+            let b = y * self.across + x;
+            for &(c, r) in &self.cells[self.start[b] as usize..self.start[b + 1] as usize] {
+                let (dc, dr) = (c as i64 - col as i64, r as i64 - row as i64);
+                *best = (*best).min((dc * dc + dr * dr) as u64);
+            }
+        };
+        // The cell's offsets within its block: ring k's blocks lie at
+        // least this far along one axis (their sides off the grid aside).
+        let (left, right) = (col % FACE_BLOCK + 1, FACE_BLOCK - col % FACE_BLOCK);
+        let (above, below) = (row % FACE_BLOCK + 1, FACE_BLOCK - row % FACE_BLOCK);
+        for k in 0..=last {
+            if k > 0 {
+                let span = (k - 1) * FACE_BLOCK;
+                let mut bound = usize::MAX;
+                if bc >= k {
+                    bound = bound.min(span + left);
+                }
+                if bc + k < self.across {
+                    bound = bound.min(span + right);
+                }
+                if br >= k {
+                    bound = bound.min(span + above);
+                }
+                if br + k < self.down {
+                    bound = bound.min(span + below);
+                }
+                let bound = bound as u64;
+                if best <= bound.saturating_mul(bound) {
+                    break;
+                }
+            }
+            let (x0, x1) = (bc.saturating_sub(k), (bc + k).min(self.across - 1));
+            let (y0, y1) = (br.saturating_sub(k), (br + k).min(self.down - 1));
+            for y in y0..=y1 {
+                if y + k == br || y == br + k {
+                    // The ring's top or bottom row of blocks.
+                    for x in x0..=x1 {
+                        look(x, y, &mut best);
+                    }
+                } else {
+                    // Its sides, where they lie on the grid.
+                    if bc >= k {
+                        look(bc - k, y, &mut best);
+                    }
+                    if bc + k < self.across {
+                        look(bc + k, y, &mut best);
+                    }
+                }
+            }
+        }
+        best
     }
 }
 
@@ -956,7 +1115,7 @@ mod tests {
     use super::*;
 
     use crate::geometry::Segment;
-    use crate::{Aabb, BinaryMap};
+    use crate::{Aabb, BinaryMap, Point2};
 
     /// A 1 m box of 10 cm cells with one wall through the cell centres of
     /// row 5 (so its face raster is that row: 10 cells, 90 empty).
@@ -1017,6 +1176,39 @@ mod tests {
             }
         }
         assert!(mixed > 50, "{mixed}");
+    }
+
+    #[test]
+    fn the_nearest_face_by_blocks_is_the_transform_s() {
+        // Grids of a part block, faces sparse, dense and alone (the
+        // search then crosses the grid).
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for (w, h, per_mille) in [
+            (37, 21, 2),
+            (50, 50, 50),
+            (3, 70, 300),
+            (100, 7, 0),
+            (16, 33, 1),
+        ] {
+            let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap();
+            let mut mask: Vec<bool> = (0..w * h).map(|_| next() % 1000 < per_mille).collect();
+            mask[(next() % (w * h) as u64) as usize] = true;
+            let blocks = FaceBlocks::new(&indices_of(&mask), &spec);
+            let transform = distance_transform(&mask, w, h);
+            for (i, &d2) in transform.iter().enumerate() {
+                assert_eq!(
+                    blocks.nearest_d2(i % w, i / w) as f64,
+                    d2,
+                    "{w} x {h}, cell {i}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -282,11 +282,12 @@ const BU_PEAK_CELL_BYTES: u64 = 2 * (8 + 4) + 4;
 /// cell and BU's f32.
 const MAPS_CELL_BYTES: u64 = 6 + 4;
 /// Scoring ([`crate::metrics::GroundTruth`], one map scored at a time):
-/// the truth's walls and two regions (a byte each) and the distance to
-/// its faces (f64), then a map's occupancy (a byte) and, on grids finer
-/// than 5 mm, its distance transform (f64 and the f64 column pass). The
-/// truth's own transform, while it is built (its walls, faces and two
-/// f64 arrays), is within that.
+/// the truth's walls and two regions (a byte each) and, once a map with
+/// more than half its cells occupied is scored, the distance to its faces
+/// (f64), then a map's occupancy (a byte) and, on grids finer than 5 mm,
+/// its distance transform (f64 and the f64 column pass). The faces'
+/// transform while it is worked out (a mask and two f64 arrays) is within
+/// that.
 const SCORING_CELL_BYTES: u64 = 3 + 8 + 1 + 16;
 /// A picture being encoded: RGB, and the encoder's output.
 const PICTURE_CELL_BYTES: u64 = 3 + 1;
