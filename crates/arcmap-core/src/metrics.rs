@@ -1182,13 +1182,7 @@ mod tests {
     fn the_nearest_face_by_blocks_is_the_transform_s() {
         // Grids of a part block, faces sparse, dense and alone (the
         // search then crosses the grid).
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::test_rng::Lcg(27);
         for (w, h, per_mille) in [
             (37, 21, 2),
             (50, 50, 50),
@@ -1197,8 +1191,9 @@ mod tests {
             (16, 33, 1),
         ] {
             let spec = GridSpec::new(Point2::new(0.0, 0.0), 0.01, w, h).unwrap();
-            let mut mask: Vec<bool> = (0..w * h).map(|_| next() % 1000 < per_mille).collect();
-            mask[(next() % (w * h) as u64) as usize] = true;
+            let share = per_mille as f64 / 1000.0;
+            let mut mask: Vec<bool> = (0..w * h).map(|_| rng.unit() < share).collect();
+            mask[(rng.unit() * (w * h) as f64) as usize] = true;
             let blocks = FaceBlocks::new(&indices_of(&mask), &spec);
             let transform = distance_transform(&mask, w, h);
             for (i, &d2) in transform.iter().enumerate() {
