@@ -737,10 +737,11 @@ const SURE_SPAN_MARGIN: f64 = 0.02;
 /// Angle margin of the prefilter for pairs with an ellipse, radians.
 const ANGLE_MARGIN: f64 = 0.05;
 
-/// Whether a stand-in crossing is taken to be kept: its circles cross
-/// [`ANGLE_MARGIN`] or more above the threshold, and it lies
-/// [`SPAN_MARGIN`] or more inside both spans about the circles' centres,
-/// far beyond where the exact crossing can be (a few millimetres and
+/// Whether a stand-in crossing is taken to be kept: its circles cross one
+/// and a half times the pair's angle margin above the threshold
+/// ([`Threshold::tan_sure`]), and it lies [`SURE_SPAN_MARGIN`] or more
+/// inside both spans about the circles' centres, far beyond where the
+/// exact crossing can be (a few millimetres and
 /// milliradians away on the office floor's crosstalk ellipses). Such a
 /// crossing goes to the parametric refinement without the look in the
 /// plane ([`clearly_dropped`]), which would only confirm it: nearly all

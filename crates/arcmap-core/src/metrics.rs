@@ -223,12 +223,23 @@ pub struct OtherGridError {
     pub truth: GridSpec,
 }
 
+/// A map with more occupied cells than the grid's cells over this has its
+/// cells' distances to the faces read from one distance transform of the
+/// grid, kept for the maps after it; a sparser one looks for each of its
+/// cells' nearest face ([`FaceBlocks`]). On the 50 m floor at 2 cm (7.6 M
+/// cells, 1.05 M echoes) the maps hold 69 k (DM) to 1.53 M (VT) cells:
+/// looking for VT's took as long as the transform, which held 61 MB for
+/// the run and 122 MB while it was worked out. Looking instead, `process
+/// -m M` peaked 30 MB lower for VT, 50 MB for BU and 20-70 MB for DM, in
+/// the same time within the noise.
+const DENSE_MAP: usize = 2;
+
 /// Everything [`evaluate`] needs of a world on one grid, worked out once:
 /// to score several maps of one run (the seven methods of `arcmap process
 /// -m all`), build it once and call [`GroundTruth::evaluate`] for each,
 /// which gives [`evaluate`]'s measures bit for bit. On the 50 m office
-/// floor at 2 cm (7.6 M cells) the truth's rasters, its distance
-/// transform and its regions are most of a map's scoring.
+/// floor at 2 cm (7.6 M cells) the truth's rasters, its face cells by
+/// block and its regions are most of a map's scoring.
 ///
 /// ```
 /// use arcmap_core::{Aabb, BinaryMap, GridSpec, World};
@@ -284,8 +295,9 @@ pub struct GroundTruth {
 }
 
 impl GroundTruth {
-    /// The truth of `world` on `spec`: its rasters, the distance to its
-    /// faces and the regions the measures count.
+    /// The truth of `world` on `spec`: its rasters, its face cells (by
+    /// block, for the nearest face of a map's cells) and the regions the
+    /// measures count.
     pub fn new(world: &World, spec: &GridSpec) -> GroundTruth {
         let (width, height) = (spec.width, spec.height);
         let walls = world.truth_raster(spec);
@@ -417,20 +429,7 @@ impl GroundTruth {
             occupied_cells,
         }
     }
-}
 
-/// A map with more occupied cells than the grid's cells over this has its
-/// cells' distances to the faces read from one distance transform of the
-/// grid, kept for the maps after it; a sparser one looks for each of its
-/// cells' nearest face ([`FaceBlocks`]). On the 50 m floor at 2 cm (7.6 M
-/// cells, 1.05 M echoes) the maps hold 69 k (DM) to 1.53 M (VT) cells:
-/// looking for VT's took as long as the transform, which held 61 MB for
-/// the run and 122 MB while it was worked out. Looking instead, `process
-/// -m M` peaked 30 MB lower for VT, 50 MB for BU and 20-70 MB for DM, in
-/// the same time within the noise.
-const DENSE_MAP: usize = 2;
-
-impl GroundTruth {
     /// The occupied cells of a map, and the sum of their distances to the
     /// nearest face in centimetres, in index order (a sum's bits depend on
     /// it); the sum is 0 where there are no faces (the mean is then not

@@ -303,12 +303,6 @@ fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measu
             100.0 * n as f64 / of as f64
         }
     };
-    let near = |n: usize| {
-        face_cells
-            .iter()
-            .filter(|&&i| to_map[i] <= n as f64)
-            .count()
-    };
     let within = |tol: f64| face_cells.iter().filter(|&&i| to_map[i] <= tol).count();
     let inside = |col: usize, row: usize| world.bounds.contains(&spec.cell_centre(col, row));
     let near_wall = |col: usize, row: usize| {
@@ -357,7 +351,7 @@ fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measu
         fill_pct: lines.map(|l| l.fill_pct),
         lines: lines.map(|l| l.lines),
         mae_filled_px: lines.and_then(|l| l.mae_filled_px),
-        occupied_detection_pct: share(near(2), face_cells.len()),
+        occupied_detection_pct: share(within(2.0), face_cells.len()),
         empty_detection_pct: share(kept, empty),
         wall_within_2cm_pct: share(within(tol2), face_cells.len()),
         wall_within_5cm_pct: share(within(tol5), face_cells.len()),
