@@ -64,10 +64,12 @@
 //!   at the origin, not fitted to the data) that its bounding box covers,
 //!   each entry with the arc's box (in `f32`, rounded outwards) and its
 //!   stand-in circle, so that a query reads compact lists and touches an
-//!   arc's prepared form only when both pass; each list also keeps the
-//!   union of the boxes of every run of 16 entries, so a query skips a run
-//!   that misses its box at one test (consecutive entries of a bucket
-//!   mostly come from one pass of the robot). The candidates of arc `i` are
+//!   arc's prepared form only when both pass; the entries are kept eight
+//!   side by side, field by field, and tested eight at a time (in AVX
+//!   where the CPU has it, the same decisions as one by one), and each
+//!   list also keeps the union of the boxes of every run of 32 entries,
+//!   so a query skips a run that misses its box at one test (consecutive
+//!   entries of a bucket mostly come from one pass of the robot). The candidates of arc `i` are
 //!   the arcs `j < i` (input order) whose boxes overlap its box, found in
 //!   those buckets, and whose stand-in circles can cross at the
 //!   transversality angle (the test below); a pair is taken only in the
@@ -1106,7 +1108,8 @@ impl Entry {
     /// transversally: their boxes overlap, and their stand-in circles pass
     /// [`circles_may_cross`] (the first of [`prefiltered_crossings`]'
     /// tests, on the same values). The span tests need the circles'
-    /// crossings and more bytes an entry: measured slower here.
+    /// crossings and more bytes an entry: measured slower here. Lists test
+    /// eight entries at a time ([`Chunk::may_pair`]).
     #[inline]
     fn may_pair(&self, q: &Entry, th: &Threshold) -> bool {
         // The box test and the loosest circle test (most pairs fail one,
@@ -1133,23 +1136,203 @@ impl Entry {
 struct Lists([List; 4]);
 
 /// Entries of a list per run box ([`List::runs`]).
-const RUN: usize = 16;
+const RUN: usize = 32;
 
-/// One list of entries, ascending by index, with the union of the boxes
-/// of each run of [`RUN`] consecutive entries: a query skips a run whose
-/// union misses its box. Consecutive entries of a bucket mostly come from
-/// the same pass of the robot and have much the same boxes, while most
-/// entries a query reads miss its box (four in five on the office floor),
-/// so the runs skip most of them at one test each.
+/// Entries a [`Chunk`] holds: one AVX register of `f32`s.
+const LANES: usize = 8;
+const _: () = assert!(RUN.is_multiple_of(LANES));
+
+/// [`LANES`] consecutive entries of a [`List`] side by side, all that
+/// [`Entry::may_pair`] reads of them, so that a query tests eight entries
+/// with a few vector operations instead of one at a time.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(32))]
+struct Chunk {
+    min_x: [f32; LANES],
+    min_y: [f32; LANES],
+    max_x: [f32; LANES],
+    max_y: [f32; LANES],
+    tangent: [f32; LANES],
+    offset: [f32; LANES],
+    inv_radius: [f32; LANES],
+    cx: [f64; LANES],
+    cy: [f64; LANES],
+    radius: [f64; LANES],
+}
+
+impl Chunk {
+    /// Unused lanes never pass: an empty box (min above max) meets none.
+    const EMPTY: Chunk = Chunk {
+        min_x: [f32::INFINITY; LANES],
+        min_y: [f32::INFINITY; LANES],
+        max_x: [f32::NEG_INFINITY; LANES],
+        max_y: [f32::NEG_INFINITY; LANES],
+        tangent: [0.0; LANES],
+        offset: [0.0; LANES],
+        inv_radius: [0.0; LANES],
+        cx: [0.0; LANES],
+        cy: [0.0; LANES],
+        radius: [0.0; LANES],
+    };
+
+    fn set(&mut self, l: usize, e: &Entry) {
+        [self.min_x[l], self.min_y[l], self.max_x[l], self.max_y[l]] = e.bounds;
+        (self.cx[l], self.cy[l], self.radius[l]) = (e.centre.x, e.centre.y, e.radius);
+        let StandIn {
+            tangent,
+            offset,
+            inv_radius,
+        } = e.stand_in;
+        (self.tangent[l], self.offset[l], self.inv_radius[l]) = (tangent, offset, inv_radius);
+    }
+
+    /// Lane `l`'s entry, with index `index`.
+    fn entry(&self, l: usize, index: u32) -> Entry {
+        Entry {
+            centre: Point2::new(self.cx[l], self.cy[l]),
+            radius: self.radius[l],
+            bounds: [self.min_x[l], self.min_y[l], self.max_x[l], self.max_y[l]],
+            index,
+            stand_in: StandIn {
+                tangent: self.tangent[l],
+                offset: self.offset[l],
+                inv_radius: self.inv_radius[l],
+            },
+        }
+    }
+
+    /// The lanes whose entries pass [`Entry::may_pair`] with the query
+    /// `q`, as bits (lane `l` is bit `l`; an unused lane's is clear).
+    #[inline]
+    fn may_pair(&self, q: &Entry, th: &Threshold) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            return unsafe { self.may_pair_avx(q, th) };
+        }
+        self.may_pair_plain(q, th)
+    }
+
+    /// [`Entry::may_pair`] lane by lane: what [`Chunk::may_pair_avx`]
+    /// must give, and what runs without AVX.
+    fn may_pair_plain(&self, q: &Entry, th: &Threshold) -> u32 {
+        (0..LANES).fold(0, |mask, l| {
+            mask | u32::from(self.entry(l, 0).may_pair(q, th)) << l
+        })
+    }
+
+    /// [`Entry::may_pair`] in AVX, eight boxes and four circles to a
+    /// register: the same IEEE operations in the same order (no fused
+    /// multiply-add; ordered compares, false for a NaN as `<=` is; `min`
+    /// and `max` with the operands placed so that a NaN goes where
+    /// `f64::clamp` and `f64::min` send it), so the same decisions, which
+    /// a test checks lane by lane.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn may_pair_avx(&self, q: &Entry, th: &Threshold) -> u32 {
+        use std::arch::x86_64::*;
+        // SAFETY (every load): the arrays hold LANES = 8 values, read as
+        // one register of f32s or two of f64s; unaligned loads read any
+        // address.
+        let ps = |a: &[f32; LANES]| unsafe { _mm256_loadu_ps(a.as_ptr()) };
+        let [qx0, qy0, qx1, qy1] = q.bounds.map(|v| _mm256_set1_ps(v));
+        let boxes = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_x), qx1),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(qx0, ps(&self.max_x)),
+            ),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_y), qy1),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(qy0, ps(&self.max_y)),
+            ),
+        );
+        let box_bits = _mm256_movemask_ps(boxes) as u32;
+        if box_bits == 0 {
+            // Most chunks (a pass of the robot elsewhere): no more work.
+            return 0;
+        }
+        let set = _mm256_set1_pd;
+        let (qx, qy, qr) = (set(q.centre.x), set(q.centre.y), set(q.radius));
+        let qr2 = _mm256_mul_pd(qr, qr);
+        let f = |v: f32| v as f64;
+        let (q_tangent, q_offset, q_inv_r) = (
+            set(f(q.stand_in.tangent)),
+            set(f(q.stand_in.offset)),
+            set(f(q.stand_in.inv_radius)),
+        );
+        let sign = set(-0.0);
+        let half = |h: usize| {
+            // SAFETY: lanes 4 h .. 4 h + 4 of eight.
+            let pd = |a: &[f64; LANES]| unsafe { _mm256_loadu_pd(a.as_ptr().add(4 * h)) };
+            let cvt =
+                |a: &[f32; LANES]| unsafe { _mm256_cvtps_pd(_mm_loadu_ps(a.as_ptr().add(4 * h))) };
+            // `circles_gap(centre, radius, q.centre, q.radius)`.
+            let dx = _mm256_sub_pd(pd(&self.cx), qx);
+            let dy = _mm256_sub_pd(pd(&self.cy), qy);
+            let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let r = pd(&self.radius);
+            let gap = _mm256_andnot_pd(
+                sign,
+                _mm256_sub_pd(_mm256_add_pd(_mm256_mul_pd(r, r), qr2), d2),
+            );
+            let scale = _mm256_mul_pd(_mm256_mul_pd(set(2.0), r), qr);
+            let loosest =
+                _mm256_cmp_pd::<_CMP_LE_OQ>(gap, _mm256_mul_pd(scale, set(th.cos_widest)));
+            // `StandIn::margin`, then `Threshold::cos_limit`.
+            let turn = _mm256_add_pd(cvt(&self.tangent), q_tangent);
+            let drift = _mm256_mul_pd(
+                _mm256_add_pd(cvt(&self.offset), q_offset),
+                set(th.inv_sin_half),
+            );
+            let m = _mm256_mul_pd(
+                set(2.0),
+                _mm256_add_pd(
+                    turn,
+                    _mm256_mul_pd(drift, _mm256_add_pd(cvt(&self.inv_radius), q_inv_r)),
+                ),
+            );
+            let m = _mm256_min_pd(set(ANGLE_MARGIN), _mm256_max_pd(set(1e-9), m));
+            let limit = if th.min_angle <= 0.0 {
+                set(f64::INFINITY)
+            } else {
+                _mm256_min_pd(
+                    _mm256_add_pd(set(th.cos_min), _mm256_mul_pd(m, set(th.sin_min))),
+                    set(th.cos_loose),
+                )
+            };
+            let own = _mm256_cmp_pd::<_CMP_LE_OQ>(gap, _mm256_mul_pd(scale, limit));
+            _mm256_movemask_pd(_mm256_and_pd(loosest, own)) as u32
+        };
+        box_bits & (half(0) | half(1) << 4)
+    }
+}
+
+/// One list of entries, ascending by index, held as [`Chunk`]s and each
+/// entry's index, with the union of the boxes of each run of [`RUN`]
+/// consecutive entries: a query skips a run whose union misses its box.
+/// Consecutive entries of a bucket mostly come from the same pass of the
+/// robot and have much the same boxes, while most entries a query reads
+/// miss its box (four in five on the office floor), so the runs skip
+/// most of them at one test each.
 #[derive(Debug, Clone, Default)]
 struct List {
-    entries: Vec<Entry>,
+    chunks: Vec<Chunk>,
+    index: Vec<u32>,
     runs: Vec<[f32; 4]>,
 }
 
 impl List {
+    /// Bytes an entry takes in a list (its share of a chunk and its
+    /// index), for [`index_bytes`].
+    const ENTRY_BYTES: usize = std::mem::size_of::<Chunk>() / LANES + std::mem::size_of::<u32>();
+
+    fn len(&self) -> usize {
+        self.index.len()
+    }
+
     fn push(&mut self, e: Entry) {
-        if self.entries.len().is_multiple_of(RUN) {
+        let k = self.len();
+        if k.is_multiple_of(RUN) {
             self.runs.push(e.bounds);
         } else if let Some(b) = self.runs.last_mut() {
             *b = [
@@ -1159,48 +1342,76 @@ impl List {
                 b[3].max(e.bounds[3]),
             ];
         }
-        self.entries.push(e);
+        if k.is_multiple_of(LANES) {
+            self.chunks.push(Chunk::EMPTY);
+        }
+        if let Some(c) = self.chunks.last_mut() {
+            c.set(k % LANES, &e);
+        }
+        self.index.push(e.index);
     }
 
     fn heap_bytes(&self) -> u64 {
-        (self.entries.capacity() * std::mem::size_of::<Entry>()
+        (self.chunks.capacity() * std::mem::size_of::<Chunk>()
+            + self.index.capacity() * std::mem::size_of::<u32>()
             + self.runs.capacity() * std::mem::size_of::<[f32; 4]>()) as u64
     }
 
+    /// Whether more than a fifth or so of its room is empty (lists grow
+    /// by doubling).
+    fn has_slack(&self) -> bool {
+        let n = self.len();
+        self.index.capacity() > n + n / 4 + 4
+    }
+
     fn shrink_to_fit(&mut self) {
-        self.entries.shrink_to_fit();
+        self.chunks.shrink_to_fit();
+        self.index.shrink_to_fit();
         self.runs.shrink_to_fit();
     }
 
     /// The entries before arc `i`, to be read from the last (the most
     /// recent) down.
     fn before(&self, i: usize) -> Scan<'_> {
-        let end = self.entries.partition_point(|e| (e.index as usize) < i);
+        let end = self.index.partition_point(|&j| (j as usize) < i);
         Scan {
             list: self,
             at: end,
             end,
+            passed: 0,
         }
     }
 }
 
-/// A query's place in a [`List`]: the entries below `at` are unread;
-/// `end` is where the scan began.
+/// A query's place in a [`List`]: the entries below `at` are unread but
+/// for those of `passed`, the lanes of the chunk starting at `at` that
+/// passed [`Chunk::may_pair`] and are still to be given out.
 #[derive(Debug, Clone, Copy)]
 struct Scan<'a> {
     list: &'a List,
     at: usize,
     end: usize,
+    passed: u32,
 }
 
 impl Scan<'_> {
     /// The index of the next entry down that passes [`Entry::may_pair`]
     /// with `query`. A run's box is looked at on entering the run from
     /// above (the first, partly read run's too: its box covers later
-    /// arcs as well, which only lets more through).
+    /// arcs as well, which only lets more through); a chunk's entries are
+    /// tested all at once.
     #[inline]
     fn next(&mut self, query: &Entry, th: &Threshold) -> Option<u32> {
-        while self.at > 0 {
+        loop {
+            if self.passed != 0 {
+                // The highest lane first: descending index order.
+                let l = 31 - self.passed.leading_zeros();
+                self.passed &= !(1 << l);
+                return Some(self.list.index[self.at + l as usize]);
+            }
+            if self.at == 0 {
+                return None;
+            }
             let k = self.at - 1;
             if (self.at.is_multiple_of(RUN) || self.at == self.end)
                 && !boxes_meet(&self.list.runs[k / RUN], &query.bounds)
@@ -1208,13 +1419,11 @@ impl Scan<'_> {
                 self.at = k / RUN * RUN;
                 continue;
             }
-            self.at = k;
-            let e = &self.list.entries[k];
-            if e.may_pair(query, th) {
-                return Some(e.index);
-            }
+            let start = k / LANES * LANES;
+            let lanes = (1u32 << (self.at - start)) - 1;
+            self.passed = self.list.chunks[k / LANES].may_pair(query, th) & lanes;
+            self.at = start;
         }
-        None
     }
 }
 
@@ -1260,7 +1469,7 @@ pub fn index_bytes(arcs: &[Arc]) -> u64 {
                 Some((x0, y0, x1, y1)) => ((x1 - x0 + 1) * (y1 - y0 + 1)) as u64,
                 None => 1,
             });
-            per_arc + std::mem::size_of::<Entry>() as u64 * buckets
+            per_arc + List::ENTRY_BYTES as u64 * buckets
         })
         .sum()
 }
@@ -1461,7 +1670,7 @@ impl AtmIndex {
             self.buckets
                 .par_iter_mut()
                 .flat_map(|(_, l)| l.0.par_iter_mut())
-                .filter(|v| v.entries.capacity() > v.entries.len() + v.entries.len() / 4 + 4)
+                .filter(|v| v.has_slack())
                 .for_each(List::shrink_to_fit);
         }
         touched.sort_unstable();
@@ -1495,7 +1704,8 @@ impl AtmIndex {
     /// highest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
     /// corner: see [`Lists`]) and in the oversized list that pass
-    /// [`Entry::may_pair`]; they are tested in descending index order, the
+    /// [`Entry::may_pair`];
+    /// they are tested in descending index order, the
     /// lists (each ascending, read from the top) merged through a heap of
     /// their next candidates, and the search stops at the `cap`-th arc that
     /// crosses: it reads the lists down to that arc, not all the arcs in
@@ -1689,6 +1899,74 @@ mod tests {
     use std::f64::consts::FRAC_PI_2;
 
     #[test]
+    fn a_chunk_tests_its_entries_as_each_entry_alone_does() {
+        // Lists test eight entries at once (in AVX where the CPU has it):
+        // the same decisions as `Entry::may_pair` one by one, for every
+        // lane of partly filled chunks too, at thresholds from 0 (no bound
+        // from the angle) to 60 degrees. The scatter's arcs cross at every
+        // angle, so many pairs fall on either side of the loose and the
+        // pair's own limits.
+        let arcs = scatter(400);
+        let entries: Vec<Entry> = arcs
+            .iter()
+            .enumerate()
+            .filter_map(|(k, a)| prepare(a).map(|p| Entry::new(k as u32, &p)))
+            .collect();
+        let (mut passed, mut failed) = (0, 0);
+        for deg in [0.0, 3.0, 10.0, 25.0, 60.0] {
+            let th = Threshold::new(f64::to_radians(deg));
+            for len in [1, 7, 8, 13, 64] {
+                let mut list = List::default();
+                for e in &entries[..len] {
+                    list.push(*e);
+                }
+                for q in entries.iter().step_by(3) {
+                    for (c, chunk) in list.chunks.iter().enumerate() {
+                        let mask = chunk.may_pair(q, &th);
+                        assert_eq!(mask, chunk.may_pair_plain(q, &th));
+                        for l in 0..LANES {
+                            let k = c * LANES + l;
+                            let want = k < len && entries[k].may_pair(q, &th);
+                            assert_eq!(mask >> l & 1 == 1, want, "{deg} {len} {k}");
+                            passed += usize::from(want);
+                            failed += usize::from(k < len && !want);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(passed > 1000 && failed > 1000, "{passed} {failed}");
+    }
+
+    #[test]
+    fn a_scan_gives_the_entries_that_may_pair_in_descending_order() {
+        // Through runs skipped at one test and chunks tested at once: the
+        // entries below `i` that pass `Entry::may_pair`, highest first.
+        let arcs = scatter(300);
+        let th = Threshold::new(10f64.to_radians());
+        let mut list = List::default();
+        let prepared: Vec<Option<Prepared>> = arcs.iter().map(prepare).collect();
+        for (k, p) in prepared.iter().enumerate() {
+            if let Some(p) = p {
+                list.push(Entry::new(k as u32, p));
+            }
+        }
+        for (i, q) in prepared.iter().enumerate().step_by(7) {
+            let Some(q) = q else { continue };
+            let query = Entry::new(i as u32, q);
+            let mut scan = list.before(i);
+            let got: Vec<u32> = std::iter::from_fn(|| scan.next(&query, &th)).collect();
+            let want: Vec<u32> = (0..i)
+                .rev()
+                .filter_map(|j| prepared[j].as_ref().map(|p| Entry::new(j as u32, p)))
+                .filter(|e| e.may_pair(&query, &th))
+                .map(|e| e.index)
+                .collect();
+            assert_eq!(got, want, "{i}");
+        }
+    }
+
+    #[test]
     fn the_index_estimate_counts_the_buckets_an_arc_covers() {
         let arc = |half_beam: f64, range: f64| {
             let echo =
@@ -1707,7 +1985,7 @@ mod tests {
         let (n, w) = (buckets(&arc(0.2, 0.4)), buckets(&arc(1.5, 7.0)));
         assert_eq!(n, 1);
         assert!(w >= 9, "{w}");
-        let entry = std::mem::size_of::<Entry>() as u64;
+        let entry = List::ENTRY_BYTES as u64;
         assert_eq!(wide - narrow, (w - n) * entry, "{narrow} {wide}");
         let many = vec![arc(1.5, 7.0); 1000];
         assert_eq!(index_bytes(&many), 1000 * wide);
