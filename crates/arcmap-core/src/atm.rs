@@ -1019,6 +1019,18 @@ const SMALL_BATCH: usize = 64;
 /// buffer (one allocation per run of arcs, not per arc).
 const QUERY_RUN: usize = 32;
 
+/// A list's next candidate in the search's heap: the candidate's index
+/// above the list's place among the query's lists, so that the largest
+/// head is the highest index, as the pair `(index, list)` orders. One
+/// word: a pair's halves were stored apart and loaded as one word by the
+/// heap's sift, a store the load cannot take its value from, and perf put
+/// a twentieth of the search on that load.
+type Head = u64;
+
+fn head(index: u32, list: u32) -> Head {
+    (u64::from(index) << 32) | u64::from(list)
+}
+
 /// What one task finds for its run of new arcs: `(j, t_j, t_i)` for each
 /// partner `j` of each arc `i`, arc after arc, and each arc's count of
 /// them.
@@ -1714,7 +1726,7 @@ impl AtmIndex {
         &'a self,
         i: usize,
         b: &Prepared,
-        heads: &mut BinaryHeap<(u32, u32)>,
+        heads: &mut BinaryHeap<Head>,
         pairs: &mut Vec<(f64, f64)>,
         lists: &mut Vec<Scan<'a>>,
         out: &mut Vec<(u32, f64, f64)>,
@@ -1759,7 +1771,7 @@ impl AtmIndex {
         query: &Entry,
         b: &Prepared,
         lists: &mut [Scan<'_>],
-        heads: &mut BinaryHeap<(u32, u32)>,
+        heads: &mut BinaryHeap<Head>,
         pairs: &mut Vec<(f64, f64)>,
         out: &mut Vec<(u32, f64, f64)>,
     ) {
@@ -1767,13 +1779,14 @@ impl AtmIndex {
         heads.clear();
         for (k, list) in lists.iter_mut().enumerate() {
             if let Some(j) = list.next(query, th) {
-                heads.push((j, k as u32));
+                heads.push(head(j, k as u32));
             }
         }
         let mut found = 0;
-        while let Some((j, k)) = heads.pop() {
+        while let Some(top) = heads.pop() {
+            let (j, k) = ((top >> 32) as u32, top as u32);
             if let Some(n) = lists[k as usize].next(query, th) {
-                heads.push((n, k));
+                heads.push(head(n, k));
             }
             let Some(a) = &self.arcs[j as usize] else {
                 continue;
