@@ -69,8 +69,9 @@
 //!   where the CPU has it, the same decisions as one by one), and each
 //!   list also keeps the union of the boxes of every run of 32 entries,
 //!   so a query skips a run that misses its box at one test (consecutive
-//!   entries of a bucket mostly come from one pass of the robot). The candidates of arc `i` are
-//!   the arcs `j < i` (input order) whose boxes overlap its box, found in
+//!   entries of a bucket mostly come from one pass of the robot). The
+//!   candidates of arc `i` are the arcs `j < i` (input order) whose boxes
+//!   overlap its box, found in
 //!   those buckets, and whose stand-in circles can cross at the
 //!   transversality angle (the test below); a pair is taken only in the
 //!   bucket of its boxes' overlap's lower-left corner, and each bucket
