@@ -83,9 +83,11 @@
 //!   Each unordered pair is intersected once, when its later arc arrives,
 //!   always with the earlier arc first (the same bits as before). The batch
 //!   function inserts all arcs into an empty index, in parallel over the
-//!   arcs: one code path for batch and online, so the same echoes one by
-//!   one or in batches of any size give the same points with any thread
-//!   count. Each arc's crossing parameters are kept sorted and its point
+//!   arcs, a block of arcs at a time, each block's crossings handed to
+//!   their arcs (one thread, in order) while the next block is searched:
+//!   one code path for batch and online, so the same echoes one by one or
+//!   in batches of any size give the same points with any thread count.
+//!   Each arc's crossing parameters are kept sorted and its point
 //!   recomputed only when they change, so adding `k` arcs costs in
 //!   proportion to `k` and their candidates, not to the arcs already there.
 //!   Before any square root, the stand-in circles' crossing angle is
@@ -1008,7 +1010,8 @@ pub const BUCKET_EDGE: f64 = 4.0;
 const MAX_BUCKETS_PER_ARC: i64 = 1024;
 
 /// Arcs whose crossings are found between two distributions: bounds the
-/// crossings in flight during a large batch.
+/// crossings in flight during a large batch (two blocks', as one block's
+/// are handed to their arcs while the next is searched).
 const BLOCK: usize = 4096;
 
 /// Up to this many arcs in a batch, crossings are inserted into their
@@ -1621,13 +1624,17 @@ impl AtmIndex {
         let small = arcs.len() <= SMALL_BATCH;
         // Old arcs that gained a crossing (the new ones are all recomputed).
         let mut touched: Vec<u32> = Vec::new();
-        for block in (base..end).step_by(BLOCK) {
-            let this = &*self;
+        // The crossings are handed out while the next block is searched:
+        // the hand-out runs on one thread, and the search reads only the
+        // arcs and the buckets.
+        let mut crossings = std::mem::take(&mut self.crossings);
+        let this = &*self;
+        let search = |block: usize| -> Vec<RunCrossings> {
             let block_end = (block + BLOCK).min(end);
             // Per run of QUERY_RUN new arcs, (j, t_j, t_i) for each partner
             // j < i of each arc i, and each arc's count of them: one
             // allocation a run, not one an arc.
-            let found: Vec<RunCrossings> = (block..block_end)
+            (block..block_end)
                 .into_par_iter()
                 .step_by(QUERY_RUN)
                 .map_init(
@@ -1646,7 +1653,14 @@ impl AtmIndex {
                         (out, counts)
                     },
                 )
-                .collect();
+                .collect()
+        };
+        // Block after block, in order: the same lists whatever the
+        // overlap.
+        let hand_out = |block: usize,
+                        found: Vec<RunCrossings>,
+                        crossings: &mut Vec<Vec<f64>>,
+                        touched: &mut Vec<u32>| {
             let per_arc = found.iter().flat_map(|(out, counts)| {
                 let mut rest = out.as_slice();
                 counts.iter().map(move |&n| {
@@ -1659,14 +1673,14 @@ impl AtmIndex {
                 // A new arc's own crossings are all here: room for them
                 // and no more (at 10^6 arcs, the doubling's slack was a
                 // fifth of the index).
-                self.crossings[i].reserve_exact(list.len());
+                crossings[i].reserve_exact(list.len());
                 for &(j, tj, ti) in list {
                     let ju = j as usize;
                     if ju < base {
                         touched.push(j);
                     }
                     for (k, t) in [(ju, tj), (i, ti)] {
-                        let ts = &mut self.crossings[k];
+                        let ts = &mut crossings[k];
                         if small {
                             let at = ts.partition_point(|x| x.total_cmp(&t).is_lt());
                             ts.insert(at, t);
@@ -1676,7 +1690,25 @@ impl AtmIndex {
                     }
                 }
             }
+        };
+        let mut searched: Option<(usize, Vec<RunCrossings>)> = None;
+        for block in (base..end).step_by(BLOCK) {
+            let found = match searched.take() {
+                None => search(block),
+                Some((before, found)) => {
+                    let ((), next) = rayon::join(
+                        || hand_out(before, found, &mut crossings, &mut touched),
+                        || search(block),
+                    );
+                    next
+                }
+            };
+            searched = Some((block, found));
         }
+        if let Some((block, found)) = searched {
+            hand_out(block, found, &mut crossings, &mut touched);
+        }
+        self.crossings = crossings;
         if !small {
             // Lists grow by doubling: after a large batch, a third of their
             // room was empty.
