@@ -1601,22 +1601,7 @@ impl AtmIndex {
         let base = self.arcs.len();
         let end = base + arcs.len();
         let prepared: Vec<Option<Prepared>> = arcs.par_iter().map(prepare).collect();
-        for (k, p) in prepared.iter().enumerate() {
-            // An arc that is not well formed is in no list.
-            let Some(p) = p else { continue };
-            let entry = Entry::new((base + k) as u32, p);
-            match bucket_range(&p.bounds()) {
-                Some((x0, y0, x1, y1)) => {
-                    for y in y0..=y1 {
-                        for x in x0..=x1 {
-                            let slot = Lists::slot((x0, y0), (x, y));
-                            self.buckets.entry((x, y)).or_default().0[slot].push(entry);
-                        }
-                    }
-                }
-                None => self.oversized.push(entry),
-            }
-        }
+        self.list(base, &prepared);
         self.arcs.extend(prepared);
         self.crossings.resize_with(end, Vec::new);
         self.points.resize(end, None);
@@ -1741,6 +1726,78 @@ impl AtmIndex {
             .zip(self.points[base..].par_iter_mut())
             .zip(self.arcs[base..].par_iter())
             .for_each(|((ts, point), arc)| refresh(ts, point, arc));
+    }
+
+    /// Lists the new arcs (`prepared`, from arc `base` on) in the buckets
+    /// their boxes cover, each list in ascending order. A large batch is
+    /// listed in parallel by bucket row (each thread reads every new arc
+    /// and lists it in its own rows): at 10^6 arcs, listing them took
+    /// 0.4 s on one thread, mostly the first touch of the lists' pages.
+    fn list(&mut self, base: usize, prepared: &[Option<Prepared>]) {
+        // An arc that is not well formed is in no list.
+        let arcs = || {
+            prepared
+                .iter()
+                .enumerate()
+                .filter_map(|(k, p)| p.as_ref().map(|p| ((base + k) as u32, p)))
+        };
+        let push = |buckets: &mut HashMap<Bucket, Lists>,
+                    y: i32,
+                    (x0, y0, x1): (i32, i32, i32),
+                    e: Entry| {
+            for x in x0..=x1 {
+                let slot = Lists::slot((x0, y0), (x, y));
+                buckets.entry((x, y)).or_default().0[slot].push(e);
+            }
+        };
+        let parts = if prepared.len() >= BLOCK {
+            rayon::current_num_threads().clamp(1, 64)
+        } else {
+            1
+        };
+        if parts == 1 {
+            for (k, p) in arcs() {
+                let entry = Entry::new(k, p);
+                match bucket_range(&p.bounds()) {
+                    Some((x0, y0, x1, y1)) => {
+                        for y in y0..=y1 {
+                            push(&mut self.buckets, y, (x0, y0, x1), entry);
+                        }
+                    }
+                    None => self.oversized.push(entry),
+                }
+            }
+            return;
+        }
+        let part = |y: i32| y.rem_euclid(parts as i32) as usize;
+        let mut maps: Vec<HashMap<Bucket, Lists>> = vec![HashMap::new(); parts];
+        for (b, lists) in std::mem::take(&mut self.buckets) {
+            maps[part(b.1)].insert(b, lists);
+        }
+        let oversized = &mut self.oversized;
+        rayon::join(
+            || {
+                maps.par_iter_mut().enumerate().for_each(|(t, buckets)| {
+                    for (k, p) in arcs() {
+                        let Some((x0, y0, x1, y1)) = bucket_range(&p.bounds()) else {
+                            continue;
+                        };
+                        let entry = Entry::new(k, p);
+                        for y in (y0..=y1).filter(|&y| part(y) == t) {
+                            push(buckets, y, (x0, y0, x1), entry);
+                        }
+                    }
+                })
+            },
+            || {
+                for (k, p) in arcs() {
+                    if bucket_range(&p.bounds()).is_none() {
+                        oversized.push(Entry::new(k, p));
+                    }
+                }
+            },
+        );
+        self.buckets = maps.into_iter().flatten().collect();
     }
 
     /// The crossings of arc `i` (well formed, `b`) with its partners,
@@ -2569,6 +2626,51 @@ mod tests {
             assert!(one.iter().flatten().count() > 50);
             assert_eq!(one, run(2));
         }
+    }
+
+    #[test]
+    fn a_large_batch_gives_the_points_of_small_ones() {
+        // Past `BLOCK` arcs a batch is listed in parallel by bucket row and
+        // each block's crossings are handed out while the next block is
+        // searched; batches under `BLOCK` take the plain paths. Arcs over
+        // a 40 m square (ten bucket rows), three and a bit blocks: the
+        // same points whichever way, with one thread or two.
+        let mut rng = crate::test_rng::Lcg(777);
+        let mut next = || rng.unit();
+        let arcs: Vec<Arc> = (0..3 * BLOCK + 123)
+            .map(|k| {
+                let (a, t) = (0.5 + next() * 2.5, next() * TAU);
+                Arc {
+                    centre: Point2::new(next() * 40.0 - 20.0, next() * 40.0 - 20.0),
+                    a,
+                    b: if k % 3 == 0 { a * 0.999 } else { a },
+                    axis: next() * TAU,
+                    start: t - 0.3,
+                    end: t + 0.3,
+                }
+            })
+            .collect();
+        let run = |threads: usize, batch: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let mut index = AtmIndex::new(&AtmParams::default());
+                    for part in arcs.chunks(batch) {
+                        index.insert_batch(part);
+                    }
+                    let rows: std::collections::BTreeSet<i32> =
+                        index.buckets.keys().map(|b| b.1).collect();
+                    (index.points().to_vec(), rows.len())
+                })
+        };
+        let (whole, rows) = run(2, arcs.len());
+        assert!(rows >= 10, "{rows}");
+        assert!(whole.iter().flatten().count() > arcs.len() / 2);
+        assert_eq!(whole, run(1, arcs.len()).0);
+        assert_eq!(whole, run(2, BLOCK - 1).0);
+        assert_eq!(whole, run(1, 1000).0);
     }
 
     #[test]
