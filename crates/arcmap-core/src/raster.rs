@@ -820,6 +820,47 @@ mod tests {
     use crate::test_rng::Lcg;
 
     #[test]
+    fn an_arc_dipping_over_a_line_lists_its_cells_once() {
+        // A circle whose top rises a hair above a grid line within one
+        // column crosses that line up and straight back down: the walk
+        // returns to the cell it left, after a dozen cells, which the
+        // look-back must catch (no other test meets such a dip: with the
+        // look-back left out they all pass). Radius 8 cells, spans under
+        // 90 degrees: the short look-back's arcs.
+        let g = spec(60, 60);
+        let mut dips = 0;
+        for k in 0..40 {
+            let over = 1e-4 * (1 + k % 10) as f64; // cells above line 30
+            let r = 0.08;
+            let centre = Point2::new(
+                0.2 + 0.0025 * (k / 10) as f64 + 0.005,
+                0.30 + over * 0.01 - r,
+            );
+            let top = std::f64::consts::FRAC_PI_2;
+            let arc = Arc {
+                centre,
+                a: r,
+                b: r,
+                axis: 0.0,
+                start: top - 1.0,
+                end: top + 0.4,
+            };
+            let cells = cells_of(&arc, &g);
+            // No repeat, no gap.
+            check_path(&cells, &g);
+            // The cell above the line, after the look-back's worth of
+            // cells; a dip where it is entered from the cell below.
+            let peak = cells
+                .iter()
+                .position(|c| c.1 == 30)
+                .expect("the dip's cell");
+            assert!(peak >= 8, "{peak} cells before the turn");
+            dips += usize::from(cells[peak - 1].0 == cells[peak].0);
+        }
+        assert!(dips > 20, "{dips}");
+    }
+
+    #[test]
     fn random_arcs_are_connected_unique_and_on_the_curve() {
         let g = spec(300, 240);
         let mut rng = Lcg(7);
