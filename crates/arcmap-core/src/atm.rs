@@ -1741,13 +1741,26 @@ impl AtmIndex {
                 .enumerate()
                 .filter_map(|(k, p)| p.as_ref().map(|p| ((base + k) as u32, p)))
         };
-        let push = |buckets: &mut HashMap<Bucket, Lists>,
-                    y: i32,
-                    (x0, y0, x1): (i32, i32, i32),
-                    e: Entry| {
-            for x in x0..=x1 {
-                let slot = Lists::slot((x0, y0), (x, y));
-                buckets.entry((x, y)).or_default().0[slot].push(e);
+        // The rows `keep` takes of each arc's buckets, in `buckets`.
+        let list_rows = |buckets: &mut HashMap<Bucket, Lists>, keep: &dyn Fn(i32) -> bool| {
+            for (k, p) in arcs() {
+                let Some((x0, y0, x1, y1)) = bucket_range(&p.bounds()) else {
+                    continue;
+                };
+                let entry = Entry::new(k, p);
+                for y in (y0..=y1).filter(|&y| keep(y)) {
+                    for x in x0..=x1 {
+                        let slot = Lists::slot((x0, y0), (x, y));
+                        buckets.entry((x, y)).or_default().0[slot].push(entry);
+                    }
+                }
+            }
+        };
+        let list_oversized = |oversized: &mut List| {
+            for (k, p) in arcs() {
+                if bucket_range(&p.bounds()).is_none() {
+                    oversized.push(Entry::new(k, p));
+                }
             }
         };
         let parts = if prepared.len() >= BLOCK {
@@ -1756,17 +1769,8 @@ impl AtmIndex {
             1
         };
         if parts == 1 {
-            for (k, p) in arcs() {
-                let entry = Entry::new(k, p);
-                match bucket_range(&p.bounds()) {
-                    Some((x0, y0, x1, y1)) => {
-                        for y in y0..=y1 {
-                            push(&mut self.buckets, y, (x0, y0, x1), entry);
-                        }
-                    }
-                    None => self.oversized.push(entry),
-                }
-            }
+            list_rows(&mut self.buckets, &|_| true);
+            list_oversized(&mut self.oversized);
             return;
         }
         let part = |y: i32| y.rem_euclid(parts as i32) as usize;
@@ -1777,25 +1781,11 @@ impl AtmIndex {
         let oversized = &mut self.oversized;
         rayon::join(
             || {
-                maps.par_iter_mut().enumerate().for_each(|(t, buckets)| {
-                    for (k, p) in arcs() {
-                        let Some((x0, y0, x1, y1)) = bucket_range(&p.bounds()) else {
-                            continue;
-                        };
-                        let entry = Entry::new(k, p);
-                        for y in (y0..=y1).filter(|&y| part(y) == t) {
-                            push(buckets, y, (x0, y0, x1), entry);
-                        }
-                    }
-                })
+                maps.par_iter_mut()
+                    .enumerate()
+                    .for_each(|(t, buckets)| list_rows(buckets, &|y| part(y) == t))
             },
-            || {
-                for (k, p) in arcs() {
-                    if bucket_range(&p.bounds()).is_none() {
-                        oversized.push(Entry::new(k, p));
-                    }
-                }
-            },
+            || list_oversized(oversized),
         );
         self.buckets = maps.into_iter().flatten().collect();
     }
@@ -1806,8 +1796,7 @@ impl AtmIndex {
     /// highest-indexed. The candidates are the arcs in the buckets its box
     /// covers (each pair read once, in the bucket of its boxes' overlap's
     /// corner: see [`Lists`]) and in the oversized list that pass
-    /// [`Entry::may_pair`];
-    /// they are tested in descending index order, the
+    /// [`Entry::may_pair`]; they are tested in descending index order, the
     /// lists (each ascending, read from the top) merged through a heap of
     /// their next candidates, and the search stops at the `cap`-th arc that
     /// crosses: it reads the lists down to that arc, not all the arcs in
