@@ -821,13 +821,8 @@ mod tests {
         // of four posts (so there are points to confirm), the rest at
         // random; ranges noisy by up to 1 cm. Several baselines, so the
         // sensor grid's buckets are both smaller and larger than the boxes.
-        let mut state = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::test_rng::Lcg(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng.unit();
         let posts = [
             Point2::new(0.5, 0.5),
             Point2::new(2.5, 0.7),
