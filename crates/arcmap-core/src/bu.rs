@@ -546,7 +546,9 @@ fn row_spans(
     mut span: impl FnMut(f64, usize, usize),
 ) {
     let res = spec.resolution;
-    let y = spec.origin.y + (row as f64 + 0.5) * res;
+    // Through `i64`, the same value (rows lie far below 2^53) in one
+    // instruction where `usize` to `f64` takes a handful.
+    let y = spec.origin.y + (row as i64 as f64 + 0.5) * res;
     let dy = y - beam.apex.y;
     let outer2 = beam.r_hi * beam.r_hi - dy * dy;
     if outer2 < 0.0 {
@@ -573,7 +575,7 @@ fn row_spans(
     // The annulus meets this row in [-outer, -inner] and [inner, outer]
     // (one interval when inner is 0); cells whose centres lie there.
     let to_col = |x: f64| (x - spec.origin.x) / res - 0.5;
-    let (min_col, max_col) = (cols.0 as f64, cols.1 as f64);
+    let (min_col, max_col) = (cols.0 as i64, cols.1 as i64);
     let mut spans = [(0.0f64, 0.0f64); 2];
     let n = if inner == 0.0 {
         spans[0] = (beam.apex.x - outer, beam.apex.x + outer);
@@ -593,9 +595,12 @@ fn row_spans(
             continue;
         }
         // raster's `floor` without a libm call (4 % of BU's time); it
-        // saturates far beyond the grid, which the clamps absorb.
-        let c0 = (-(floor_i64(-to_col(x0)) as f64)).max(min_col);
-        let c1 = (floor_i64(to_col(x1)) as f64).min(max_col);
+        // saturates far beyond the grid, which the clamps absorb. Clamped
+        // as integers: the columns the clamps in `f64` gave (the bounds are
+        // exact there), without the saturating `f64` to `usize` casts,
+        // which were a fifth of a row's instructions.
+        let c0 = floor_i64(-to_col(x0)).saturating_neg().max(min_col);
+        let c1 = floor_i64(to_col(x1)).min(max_col);
         if c1 < c0 {
             continue;
         }
@@ -663,7 +668,7 @@ impl CellBatch {
         let take = len.min(BATCH - self.cells);
         // `first + k` is `(col + k) as f64` exactly (integers below 2^53),
         // without an integer conversion a cell: p_E's rows are long.
-        let first = col as f64;
+        let first = col as i64 as f64;
         let at = self.cells..self.cells + take;
         for (c, k) in self.cols[at.clone()].iter_mut().zip(&OFFSETS) {
             *c = first + k;
