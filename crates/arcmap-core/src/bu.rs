@@ -76,6 +76,11 @@
 //! on 36 M rows), which a row at a time left mostly to the loop's scalar
 //! tail; gathered, BU's method time on that floor went from 1.92-2.03 s
 //! to 1.51-1.56 s (`arcmap process -m bu`, three runs each, alternating).
+//! Then the rows themselves were most of the time: their spans (two
+//! square roots and two divisions a row, 37 M rows for 123 M cells) are
+//! now worked out four rows at a time, in AVX where the CPU has it, with
+//! the same operations, and clamped as integers: 1.41-1.51 s to 1.07-1.10
+//! s, the same bits.
 //!
 //! p_O visits the thin band around the arc (about 110 cells an echo on the
 //! floor); p_E the whole cone (about 4,600), which is why a growing
@@ -473,35 +478,31 @@ fn beam_cells(
         which,
     } = cone;
     let Some(narrow) = NarrowFactors::new(beam, spec, params, which) else {
-        for row in rows.0..=rows.1 {
-            row_spans(row, beam, spec, cols, |dy, c0, c1| {
-                let factors = RowFactors::new(beam, spec, params, which, dy);
-                let mut out = [0.0f64; SPAN];
-                let mut col = c0;
-                while col <= c1 {
-                    let out = &mut out[..(c1 + 1 - col).min(SPAN)];
-                    for (k, q) in out.iter_mut().enumerate() {
-                        *q = factors.cell(col + k);
-                    }
-                    apply(row, col, out);
-                    col += out.len();
+        rows_spans(rows, beam, spec, cols, |row, dy, c0, c1| {
+            let factors = RowFactors::new(beam, spec, params, which, dy);
+            let mut out = [0.0f64; SPAN];
+            let mut col = c0;
+            while col <= c1 {
+                let out = &mut out[..(c1 + 1 - col).min(SPAN)];
+                for (k, q) in out.iter_mut().enumerate() {
+                    *q = factors.cell(col + k);
                 }
-            });
-        }
+                apply(row, col, out);
+                col += out.len();
+            }
+        });
         return;
     };
     cells.clear();
-    for row in rows.0..=rows.1 {
-        row_spans(row, beam, spec, cols, |dy, c0, c1| {
-            let mut col = c0;
-            while col <= c1 {
-                if cells.is_full() {
-                    cells.flush(&narrow, &mut apply);
-                }
-                col += cells.push(row, col, c1 + 1 - col, dy);
+    rows_spans(rows, beam, spec, cols, |row, dy, c0, c1| {
+        let mut col = c0;
+        while col <= c1 {
+            if cells.is_full() {
+                cells.flush(&narrow, &mut apply);
             }
-        });
-    }
+            col += cells.push(row, col, c1 + 1 - col, dy);
+        }
+    });
     cells.flush(&narrow, &mut apply);
 }
 
@@ -529,7 +530,8 @@ impl<'a> Cone<'a> {
 /// Calls `span(dy, c0, c1)` for the runs of columns `c0..=c1` of one grid
 /// row, within `cols` (inclusive), that the beam may change (at most two,
 /// in column order, disjoint); `dy` is the row's cell centres' offset
-/// from the apex.
+/// from the apex. One row at a time, the reference [`rows_spans`] is
+/// tested against.
 ///
 /// The columns are those in the annulus of radii that can give a non-zero
 /// factor, in the cone's bounding box, and within two cells of the cone's
@@ -537,7 +539,7 @@ impl<'a> Cone<'a> {
 /// the exact `atan2` test, so the culling only skips cells that test would
 /// reject: a skipped centre lies at least `0.1` cell outside an edge, an
 /// angle far beyond rounding.
-#[inline]
+#[cfg(test)]
 fn row_spans(
     row: usize,
     beam: &Beam,
@@ -605,6 +607,152 @@ fn row_spans(
             continue;
         }
         span(dy, c0 as usize, c1 as usize);
+    }
+}
+
+/// Rows whose spans [`rows_spans`] works out at a time.
+const ROW_LANES: usize = 4;
+
+/// What [`rows_spans`] works out for [`ROW_LANES`] rows side by side:
+/// each row's `dy`, and for each of its (up to) two spans the column
+/// coordinates of its ends (`(x - origin) / res - 0.5`) and whether it may
+/// hold a column at all.
+struct LaneSpans {
+    dy: [f64; ROW_LANES],
+    from: [[f64; ROW_LANES]; 2],
+    to: [[f64; ROW_LANES]; 2],
+    open: [[bool; ROW_LANES]; 2],
+}
+
+/// Calls `span(row, dy, c0, c1)` for the runs of columns `c0..=c1` of the
+/// rows `rows.0..=rows.1` (inclusive), within `cols` (inclusive), that the
+/// beam may change (at most two a row, in column order, disjoint), rows
+/// in order; `dy` is the row's cell centres' offset from the apex. The
+/// culling is [`row_spans`]'s: the annulus of radii that can give a
+/// non-zero factor, the cone's bounding box, two cells beyond the cone's
+/// edges; every cell tried still passes the exact test.
+///
+/// The floating-point part of each row (its
+/// offset, the annulus's square roots, the edges' bounds and the spans'
+/// ends in columns) is worked out [`ROW_LANES`] rows at a time, in AVX
+/// where the CPU has it, with the same IEEE operations in the same order
+/// as [`row_spans`]; only the integer columns are then taken row by row.
+/// The same spans, bit for bit (tested): a row's scalar chain of two
+/// square roots and two divisions was most of p_O's time on a floor,
+/// where its thin band holds 3.3 cells a row.
+#[inline]
+fn rows_spans(
+    rows: (usize, usize),
+    beam: &Beam,
+    spec: &GridSpec,
+    cols: (usize, usize),
+    mut span: impl FnMut(usize, f64, usize, usize),
+) {
+    let (min_col, max_col) = (cols.0 as i64, cols.1 as i64);
+    let mut lanes = LaneSpans {
+        dy: [0.0; ROW_LANES],
+        from: [[0.0; ROW_LANES]; 2],
+        to: [[0.0; ROW_LANES]; 2],
+        open: [[false; ROW_LANES]; 2],
+    };
+    let mut first = rows.0;
+    while first <= rows.1 {
+        lane_spans(beam, spec, first, &mut lanes);
+        for k in 0..ROW_LANES.min(rows.1 + 1 - first) {
+            for s in 0..2 {
+                if !lanes.open[s][k] {
+                    continue;
+                }
+                // As in `row_spans`.
+                let c0 = floor_i64(-lanes.from[s][k]).saturating_neg().max(min_col);
+                let c1 = floor_i64(lanes.to[s][k]).min(max_col);
+                if c1 >= c0 {
+                    span(first + k, lanes.dy[k], c0 as usize, c1 as usize);
+                }
+            }
+        }
+        first += ROW_LANES;
+    }
+}
+
+/// [`lane_spans_plain`], in AVX where the CPU has it.
+#[inline]
+fn lane_spans(beam: &Beam, spec: &GridSpec, first: usize, out: &mut LaneSpans) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        unsafe { lane_spans_avx(beam, spec, first, out) };
+        return;
+    }
+    lane_spans_plain(beam, spec, first, out);
+}
+
+/// [`lane_spans_plain`] compiled for AVX: four rows at a time, the same
+/// IEEE operations (AVX has no fused multiply-add), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn lane_spans_avx(beam: &Beam, spec: &GridSpec, first: usize, out: &mut LaneSpans) {
+    lane_spans_plain(beam, spec, first, out);
+}
+
+/// The floating-point part of [`row_spans`] for the rows `first..first +
+/// ROW_LANES`, without branches: a row outside the annulus, or whose
+/// edges leave nothing, has no open span; a beam's edges that bound no
+/// side bound it by an infinity, which changes no maximum or minimum.
+#[inline(always)]
+// The negated comparisons keep `row_spans`'s early returns' sense (where a
+// value were NaN, the row would go on).
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn lane_spans_plain(beam: &Beam, spec: &GridSpec, first: usize, out: &mut LaneSpans) {
+    let res = spec.resolution;
+    let (origin_x, origin_y) = (spec.origin.x, spec.origin.y);
+    let (apex_x, apex_y) = (beam.apex.x, beam.apex.y);
+    let (r_hi, r_lo) = (beam.r_hi, beam.r_lo);
+    let (x_min, x_max) = (beam.x_min, beam.x_max);
+    let margin = 2.0 * res;
+    let bounds = beam
+        .edges
+        .map(|(nx, ratio)| (nx > EDGE_MIN, nx < -EDGE_MIN, ratio));
+    // `(first + k) as f64` exactly, for rows far below 2^53.
+    let first = first as i64 as f64;
+    for k in 0..ROW_LANES {
+        let dy = origin_y + (first + k as f64 + 0.5) * res - apex_y;
+        let outer2 = r_hi * r_hi - dy * dy;
+        let outer = outer2.sqrt();
+        let inner2 = r_lo * r_lo - dy * dy;
+        let two = inner2 > 0.0;
+        let inner = if two { inner2.sqrt() } else { 0.0 };
+        let (mut x_lo, mut x_hi) = (x_min, x_max);
+        for &(lo, hi, ratio) in &bounds {
+            let lo_bound = if lo {
+                apex_x - ratio * dy - margin
+            } else {
+                f64::NEG_INFINITY
+            };
+            let hi_bound = if hi {
+                apex_x - ratio * dy + margin
+            } else {
+                f64::INFINITY
+            };
+            x_lo = x_lo.max(lo_bound);
+            x_hi = x_hi.min(hi_bound);
+        }
+        let row_open = !(outer2 < 0.0) && !(x_hi < x_lo);
+        let spans = [
+            (
+                apex_x - outer,
+                if two { apex_x - inner } else { apex_x + outer },
+                true,
+            ),
+            (apex_x + inner, apex_x + outer, two),
+        ];
+        for (s, &(x0, x1, exists)) in spans.iter().enumerate() {
+            let (x0, x1) = (x0.max(x_lo), x1.min(x_hi));
+            out.from[s][k] = (x0 - origin_x) / res - 0.5;
+            out.to[s][k] = (x1 - origin_x) / res - 0.5;
+            out.open[s][k] = row_open && exists && !(x1 < x0 - res);
+        }
+        out.dy[k] = dy;
     }
 }
 
@@ -1137,6 +1285,79 @@ mod tests {
         let slow: Vec<f32> = slow.into_iter().map(|v| v as f32).collect();
         assert!(fast.count_occupied() > 1000);
         assert_eq!(fast.values, slow);
+    }
+
+    #[test]
+    fn several_rows_at_once_give_each_rows_spans_bit_for_bit() {
+        // Random cones (narrow and wide, monostatic and both bistatic
+        // models, both arrays) on a grid they may overhang, over random
+        // runs of rows (any start, partial lanes, none) and column windows:
+        // `rows_spans` gives exactly the spans `row_spans` gives row by
+        // row, and the plain lanes are the AVX ones bit for bit.
+        let sp = GridSpec::new(Point2::new(-1.5, -1.0), 0.01, 300, 200).unwrap();
+        let mut rng = crate::test_rng::Lcg(41);
+        let mut next = || rng.unit();
+        let (mut spans, mut rows_tried) = (0, 0);
+        for k in 0..400 {
+            let at = Point2::new(3.0 * next() - 1.5, 2.4 * next() - 1.2);
+            let mut e = mono((at.x, at.y), next() * 360.0, 0.03 + 1.5 * next());
+            e.half_beamwidth = (1.0 + 60.0 * next()).to_radians();
+            if k % 3 == 0 {
+                // A pair 9 cm apart about the sensor, along the bearing's normal.
+                let n = Vector2::new(-e.bearing.sin(), e.bearing.cos()) * 0.045;
+                (e.firing, e.transmitter, e.receiver) = (Firing::Ab, at - n, at + n);
+                e.path_length = 2.0 * (0.05 + 1.5 * next());
+            }
+            let bistatic = [BistaticModel::CentreCone, BistaticModel::Ellipse][k % 2];
+            let params = BuParams {
+                bistatic,
+                ..BuParams::default()
+            };
+            for which in [Which::Occupied, Which::Empty] {
+                let Some(beam) = beam_of(&e, &sp, &params, which) else {
+                    continue;
+                };
+                let first = beam.row0 + (next() * 6.0) as usize;
+                let rows = (first, (first + (next() * 12.0) as usize).min(beam.row1));
+                let c0 = (next() * 150.0) as usize;
+                let cols = if k % 4 == 0 {
+                    (0, sp.width - 1)
+                } else {
+                    (c0, c0 + (next() * 150.0) as usize)
+                };
+                let mut got = Vec::new();
+                rows_spans(rows, &beam, &sp, cols, |row, dy, c0, c1| {
+                    got.push((row, dy.to_bits(), c0, c1))
+                });
+                let mut want = Vec::new();
+                for row in rows.0..=rows.1 {
+                    rows_tried += 1;
+                    row_spans(row, &beam, &sp, cols, |dy, c0, c1| {
+                        want.push((row, dy.to_bits(), c0, c1))
+                    });
+                }
+                assert_eq!(got, want, "echo {k} {which:?}");
+                spans += got.len();
+                let lanes = || LaneSpans {
+                    dy: [0.0; ROW_LANES],
+                    from: [[0.0; ROW_LANES]; 2],
+                    to: [[0.0; ROW_LANES]; 2],
+                    open: [[false; ROW_LANES]; 2],
+                };
+                let (mut fast, mut plain) = (lanes(), lanes());
+                lane_spans(&beam, &sp, first, &mut fast);
+                lane_spans_plain(&beam, &sp, first, &mut plain);
+                let bits = |l: &LaneSpans| {
+                    let f = |a: &[[f64; ROW_LANES]; 2]| a.map(|r| r.map(f64::to_bits));
+                    (l.dy.map(f64::to_bits), f(&l.from), f(&l.to), l.open)
+                };
+                assert_eq!(bits(&fast), bits(&plain), "echo {k} {which:?}");
+            }
+        }
+        assert!(
+            spans > 1000 && rows_tried > 2000,
+            "{spans} spans of {rows_tried} rows"
+        );
     }
 
     #[test]
