@@ -27,7 +27,9 @@
 //!    computes the exact pair where two lie within 1e-6 rad. The cells are
 //!    those of the exact parameters, bit for bit; `acos` was a sixth of
 //!    drawing a floor's arcs, and the merge's branch on which line comes
-//!    next mispredicted a cell in seven (now branch-free selects).
+//!    next mispredicted a cell in seven (now branch-free selects). A
+//!    piece's crossings are worked out four lines at a time (AVX where the
+//!    CPU has it, the same operations, so the same bits).
 //! 3. Consecutive cells therefore differ by one grid-line crossing: they are
 //!    4-neighbours, or diagonal neighbours where the arc passes within
 //!    rounding distance of a cell corner. The output is 4-connected (hence
@@ -125,12 +127,21 @@ fn fast_acos(u: f64) -> f64 {
                         + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
         x + x * z * p
     }
-    if u.abs() <= 0.5 {
-        FRAC_PI_2 - asin_small(u)
-    } else if u > 0.0 {
-        2.0 * asin_small(((1.0 - u) * 0.5).sqrt())
+    // Without branches, so that several lines' crossings are worked out
+    // side by side (`Sinusoid::crossings`): `1 - |u|` is `1 + u` for a
+    // negative `u`, bit for bit (a difference is the sum with the
+    // negation), and the other selects take the branches' own values.
+    // Both sides are worked out and one taken (a square root of a negative
+    // number is a NaN left unused).
+    let small = u.abs() <= 0.5;
+    let root = ((1.0 - u.abs()) * 0.5).sqrt();
+    let p = asin_small(if small { u } else { root });
+    let twice = 2.0 * p;
+    let large = if u > 0.0 { twice } else { PI - twice };
+    if small {
+        FRAC_PI_2 - p
     } else {
-        PI - 2.0 * asin_small(((1.0 + u) * 0.5).sqrt())
+        large
     }
 }
 
@@ -161,6 +172,33 @@ thread_local! {
 pub(crate) fn floor_i64(x: f64) -> i64 {
     let t = x as i64;
     t - ((t as f64) > x) as i64
+}
+
+/// `x.clamp(lo, hi)` for `lo <= hi`, without the check of the bounds:
+/// the same comparisons in the same order, which vectorize.
+#[inline(always)]
+fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
+/// Lines whose crossings [`Sinusoid::push_crossings`] works out at a time.
+const LINE_LANES: usize = 4;
+
+/// The grid lines a piece of a sinusoid crosses, in the order it meets
+/// them: `count` lines from `first` by `step` (+1 rising, -1 falling);
+/// the cell entered at line `l` is `l + entered`; `flip` where the piece
+/// rises (its parameter is `acos(-u)` from the piece's start).
+struct Lines {
+    first: i64,
+    step: i64,
+    count: i64,
+    entered: i64,
+    flip: bool,
 }
 
 /// One coordinate of an arc as a sinusoid of its parameter: `c + r cos(s - phase)`.
@@ -247,30 +285,114 @@ impl Sinusoid {
                 // Falling: lines in (vb, va], met from the top; entering i - 1.
                 let hi = floor_i64(va).min(max_line);
                 let lo = (floor_i64(vb) + 1).max(0);
-                for line in (lo..=hi).rev() {
-                    let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    out.push(Crossing {
-                        s: (base + fast_acos(u)).clamp(a, b),
-                        cell: line - 1,
-                    });
-                }
+                let lines = Lines {
+                    first: hi,
+                    step: -1,
+                    count: hi + 1 - lo,
+                    entered: -1,
+                    flip: false,
+                };
+                self.push_crossings(&lines, inv_r, (base, a, b), out);
             } else {
                 // Rising: lines in (va, vb], met from the bottom; entering i.
                 let lo = (floor_i64(va) + 1).max(0);
                 let hi = floor_i64(vb).min(max_line);
-                for line in lo..=hi {
-                    let u = ((line as f64 - self.c) * inv_r).clamp(-1.0, 1.0);
-                    out.push(Crossing {
-                        s: (base + fast_acos(-u)).clamp(a, b),
-                        cell: line,
-                    });
-                }
+                let lines = Lines {
+                    first: lo,
+                    step: 1,
+                    count: hi + 1 - lo,
+                    entered: 0,
+                    flip: true,
+                };
+                self.push_crossings(&lines, inv_r, (base, a, b), out);
             }
             if end >= s1 {
                 break;
             }
             a = end;
             k += 1;
+        }
+    }
+
+    /// Appends the crossings of `lines` in a piece from `base` over `[a,
+    /// b]`: for line `l`, the parameter `base + fast_acos(u)` clamped to
+    /// the piece (`u = (l - c) / r`, negated where the piece rises), and
+    /// the cell entered. Four lines at a time, in AVX where the CPU has it,
+    /// with the same IEEE operations in the same order as one at a time
+    /// (AVX has no fused multiply-add), so the same bits (tested): the
+    /// crossings were two fifths of drawing a floor's arcs.
+    #[inline]
+    fn push_crossings(
+        &self,
+        lines: &Lines,
+        inv_r: f64,
+        piece: (f64, f64, f64),
+        out: &mut Vec<Crossing>,
+    ) {
+        if lines.count <= 0 {
+            return;
+        }
+        // `clamp` below without its check of the bounds, which hold.
+        assert!(piece.1 <= piece.2, "a piece ends before it starts");
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            unsafe { self.push_crossings_avx(lines, inv_r, piece, out) };
+            return;
+        }
+        self.push_crossings_plain(lines, inv_r, piece, out);
+    }
+
+    /// [`Sinusoid::push_crossings_plain`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn push_crossings_avx(
+        &self,
+        lines: &Lines,
+        inv_r: f64,
+        piece: (f64, f64, f64),
+        out: &mut Vec<Crossing>,
+    ) {
+        self.push_crossings_plain(lines, inv_r, piece, out);
+    }
+
+    /// [`Sinusoid::push_crossings`], [`LINE_LANES`] lines a step.
+    #[inline(always)]
+    fn push_crossings_plain(
+        &self,
+        lines: &Lines,
+        inv_r: f64,
+        (base, a, b): (f64, f64, f64),
+        out: &mut Vec<Crossing>,
+    ) {
+        let Lines {
+            first,
+            step,
+            count,
+            entered,
+            flip,
+        } = *lines;
+        out.reserve(count as usize);
+        let sign = if flip { -1.0 } else { 1.0 };
+        let mut done = 0;
+        while done < count {
+            let line0 = first + step * done;
+            let mut s = [0.0f64; LINE_LANES];
+            for (k, s) in s.iter_mut().enumerate() {
+                // The line as `f64` exactly (lines lie far below 2^53).
+                let line = line0 as f64 + step as f64 * k as f64;
+                let u = clamp((line - self.c) * inv_r, -1.0, 1.0);
+                // Negated by a product with -1, which is exact.
+                *s = clamp(base + fast_acos(u * sign), a, b);
+            }
+            let n = (count - done).min(LINE_LANES as i64);
+            for (k, &s) in s.iter().enumerate().take(n as usize) {
+                out.push(Crossing {
+                    s,
+                    cell: line0 + step * k as i64 + entered,
+                });
+            }
+            done += LINE_LANES as i64;
         }
     }
 
@@ -1075,6 +1197,88 @@ mod tests {
                 at(u);
                 at(-u);
             }
+        }
+    }
+
+    #[test]
+    fn the_branch_free_acos_and_the_lanes_give_the_branches_bits() {
+        // `fast_acos` as it was written with branches, one line at a time.
+        let branchy = |u: f64| {
+            let asin = |x: f64| {
+                let z = x * x;
+                let p = 0.166_666_663_167_636_04
+                    + z * (0.075_000_987_627_261_28
+                        + z * (0.044_598_032_229_657_06
+                            + z * (0.031_116_156_438_679_553
+                                + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
+                x + x * z * p
+            };
+            if u.abs() <= 0.5 {
+                FRAC_PI_2 - asin(u)
+            } else if u > 0.0 {
+                2.0 * asin(((1.0 - u) * 0.5).sqrt())
+            } else {
+                PI - 2.0 * asin(((1.0 + u) * 0.5).sqrt())
+            }
+        };
+        let mut us: Vec<f64> = (0..=200_000).map(|k| -1.0 + k as f64 / 100_000.0).collect();
+        for k in 1..=52 {
+            let near = 2f64.powi(-k);
+            us.extend([
+                1.0 - near,
+                -1.0 + near,
+                0.5 - near,
+                0.5 + near,
+                -0.5 + near,
+                -0.5 - near,
+            ]);
+        }
+        us.extend([0.0, -0.0, 0.5, -0.5, 1.0, -1.0]);
+        for &u in &us {
+            assert_eq!(fast_acos(u).to_bits(), branchy(u).to_bits(), "u = {u:e}");
+        }
+        // Whole pieces of lines, falling and rising, over pieces clamping
+        // some crossings: the lanes (AVX where the CPU has it, and plain)
+        // give the crossings of the loop one line at a time.
+        let mut rng = crate::test_rng::Lcg(7);
+        for _ in 0..2000 {
+            let sine = Sinusoid {
+                c: 200.0 * rng.unit() - 50.0,
+                r: 0.1 + 80.0 * rng.unit(),
+                phase: 6.0 * rng.unit() - 3.0,
+            };
+            let inv_r = 1.0 / sine.r;
+            let base = 10.0 * rng.unit() - 5.0;
+            let a = base + 0.5 * rng.unit();
+            let b = a + 3.0 * rng.unit();
+            let flip = rng.unit() < 0.5;
+            let count = (rng.unit() * 13.0) as i64;
+            let first = (sine.c + (2.0 * rng.unit() - 1.0) * sine.r) as i64;
+            let (step, entered) = if flip { (1, 0) } else { (-1, -1) };
+            let lines = Lines {
+                first,
+                step,
+                count,
+                entered,
+                flip,
+            };
+            let mut want = Vec::new();
+            for k in 0..count {
+                let line = first + step * k;
+                let u = ((line as f64 - sine.c) * inv_r).clamp(-1.0, 1.0);
+                let u = if flip { -u } else { u };
+                want.push((((base + branchy(u)).clamp(a, b)).to_bits(), line + entered));
+            }
+            let bits = |c: &[Crossing]| {
+                c.iter()
+                    .map(|c| (c.s.to_bits(), c.cell))
+                    .collect::<Vec<_>>()
+            };
+            let (mut fast, mut plain) = (Vec::new(), Vec::new());
+            sine.push_crossings(&lines, inv_r, (base, a, b), &mut fast);
+            sine.push_crossings_plain(&lines, inv_r, (base, a, b), &mut plain);
+            assert_eq!(bits(&fast), want);
+            assert_eq!(bits(&plain), want);
         }
     }
 
