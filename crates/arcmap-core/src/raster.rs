@@ -108,6 +108,18 @@ const ACOS_ERROR: f64 = 2e-9;
 const TIE: f64 = 1e-6;
 const _: () = assert!(TIE > 2.0 * (ACOS_ERROR + 1e-13) * 100.0);
 
+/// [`fast_acos`]'s `asin`: a degree-13 odd polynomial fitted on `[0, 1/2]`.
+#[inline(always)]
+fn asin_small(x: f64) -> f64 {
+    let z = x * x;
+    let p = 0.166_666_663_167_636_04
+        + z * (0.075_000_987_627_261_28
+            + z * (0.044_598_032_229_657_06
+                + z * (0.031_116_156_438_679_553
+                    + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
+    x + x * z * p
+}
+
 /// `acos` within [`ACOS_ERROR`], in under half libm's instructions (about
 /// 25 against 55 a call): the order of crossings needs their exact
 /// parameters only where two are nearly equal, which is rare, and `acos`
@@ -117,16 +129,6 @@ const _: () = assert!(TIE > 2.0 * (ACOS_ERROR + 1e-13) * 100.0);
 /// degree-13 odd polynomial fitted on `[0, 1/2]` (Chebyshev nodes).
 #[inline(always)]
 fn fast_acos(u: f64) -> f64 {
-    #[inline(always)]
-    fn asin_small(x: f64) -> f64 {
-        let z = x * x;
-        let p = 0.166_666_663_167_636_04
-            + z * (0.075_000_987_627_261_28
-                + z * (0.044_598_032_229_657_06
-                    + z * (0.031_116_156_438_679_553
-                        + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
-        x + x * z * p
-    }
     // Without branches, so that several lines' crossings are worked out
     // side by side (`Sinusoid::crossings`): `1 - |u|` is `1 + u` for a
     // negative `u`, bit for bit (a difference is the sum with the
@@ -1204,15 +1206,7 @@ mod tests {
     fn the_branch_free_acos_and_the_lanes_give_the_branches_bits() {
         // `fast_acos` as it was written with branches, one line at a time.
         let branchy = |u: f64| {
-            let asin = |x: f64| {
-                let z = x * x;
-                let p = 0.166_666_663_167_636_04
-                    + z * (0.075_000_987_627_261_28
-                        + z * (0.044_598_032_229_657_06
-                            + z * (0.031_116_156_438_679_553
-                                + z * (0.017_077_859_370_531_946 + z * 0.033_805_748_310_770_66))));
-                x + x * z * p
-            };
+            let asin = asin_small;
             if u.abs() <= 0.5 {
                 FRAC_PI_2 - asin(u)
             } else if u > 0.0 {
