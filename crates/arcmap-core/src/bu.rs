@@ -527,18 +527,8 @@ impl<'a> Cone<'a> {
     }
 }
 
-/// Calls `span(dy, c0, c1)` for the runs of columns `c0..=c1` of one grid
-/// row, within `cols` (inclusive), that the beam may change (at most two,
-/// in column order, disjoint); `dy` is the row's cell centres' offset
-/// from the apex. One row at a time, the reference [`rows_spans`] is
-/// tested against.
-///
-/// The columns are those in the annulus of radii that can give a non-zero
-/// factor, in the cone's bounding box, and within two cells of the cone's
-/// two edges (half-planes through the apex); every cell tried still passes
-/// the exact `atan2` test, so the culling only skips cells that test would
-/// reject: a skipped centre lies at least `0.1` cell outside an edge, an
-/// angle far beyond rounding.
+/// [`rows_spans`] for one row, `span(dy, c0, c1)`, with branches and one
+/// row at a time: the reference the tests compare it with.
 #[cfg(test)]
 fn row_spans(
     row: usize,
@@ -627,16 +617,21 @@ struct LaneSpans {
 /// Calls `span(row, dy, c0, c1)` for the runs of columns `c0..=c1` of the
 /// rows `rows.0..=rows.1` (inclusive), within `cols` (inclusive), that the
 /// beam may change (at most two a row, in column order, disjoint), rows
-/// in order; `dy` is the row's cell centres' offset from the apex. The
-/// culling is [`row_spans`]'s: the annulus of radii that can give a
-/// non-zero factor, the cone's bounding box, two cells beyond the cone's
-/// edges; every cell tried still passes the exact test.
+/// in order; `dy` is the row's cell centres' offset from the apex.
+///
+/// The columns are those in the annulus of radii that can give a non-zero
+/// factor, in the cone's bounding box, and within two cells of the cone's
+/// two edges (half-planes through the apex); every cell tried still passes
+/// the exact `atan2` test, so the culling only skips cells that test would
+/// reject: a skipped centre lies at least `0.1` cell outside an edge, an
+/// angle far beyond rounding.
 ///
 /// The floating-point part of each row (its
 /// offset, the annulus's square roots, the edges' bounds and the spans'
 /// ends in columns) is worked out [`ROW_LANES`] rows at a time, in AVX
 /// where the CPU has it, with the same IEEE operations in the same order
-/// as [`row_spans`]; only the integer columns are then taken row by row.
+/// as one row at a time; only the integer columns are then taken row by
+/// row.
 /// The same spans, bit for bit (tested): a row's scalar chain of two
 /// square roots and two divisions was most of p_O's time on a floor,
 /// where its thin band holds 3.3 cells a row.
@@ -695,7 +690,7 @@ unsafe fn lane_spans_avx(beam: &Beam, spec: &GridSpec, first: usize, out: &mut L
     lane_spans_plain(beam, spec, first, out);
 }
 
-/// The floating-point part of [`row_spans`] for the rows `first..first +
+/// The floating-point part of [`rows_spans`] for the rows `first..first +
 /// ROW_LANES`, without branches: a row outside the annulus, or whose
 /// edges leave nothing, has no open span; a beam's edges that bound no
 /// side bound it by an infinity, which changes no maximum or minimum.
