@@ -130,11 +130,10 @@ fn asin_small(x: f64) -> f64 {
 #[inline(always)]
 fn fast_acos(u: f64) -> f64 {
     // Without branches, so that several lines' crossings are worked out
-    // side by side (`Sinusoid::crossings`): `1 - |u|` is `1 + u` for a
-    // negative `u`, bit for bit (a difference is the sum with the
-    // negation), and the other selects take the branches' own values.
-    // Both sides are worked out and one taken (a square root of a negative
-    // number is a NaN left unused).
+    // side by side (`Sinusoid::push_crossings`): both sides are worked out
+    // and one taken (a square root of a negative number is a NaN left
+    // unused); `1 - |u|` is `1 + u` for a negative `u`, bit for bit (a
+    // difference is the sum with the negation).
     let small = u.abs() <= 0.5;
     let root = ((1.0 - u.abs()) * 0.5).sqrt();
     let p = asin_small(if small { u } else { root });
