@@ -191,15 +191,14 @@ fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
 const LINE_LANES: usize = 4;
 
 /// The grid lines a piece of a sinusoid crosses, in the order it meets
-/// them: `count` lines from `first` by `step` (+1 rising, -1 falling);
-/// the cell entered at line `l` is `l + entered`; `flip` where the piece
-/// rises (its parameter is `acos(-u)` from the piece's start).
+/// them: `count` lines from `first`, upwards where the piece rises
+/// (entering the cell above each line, at the parameter `acos(-u)` from
+/// the piece's start) and downwards where it falls (entering the cell
+/// below, at `acos(u)`).
 struct Lines {
     first: i64,
-    step: i64,
     count: i64,
-    entered: i64,
-    flip: bool,
+    rising: bool,
 }
 
 /// One coordinate of an arc as a sinusoid of its parameter: `c + r cos(s - phase)`.
@@ -288,10 +287,8 @@ impl Sinusoid {
                 let lo = (floor_i64(vb) + 1).max(0);
                 let lines = Lines {
                     first: hi,
-                    step: -1,
                     count: hi + 1 - lo,
-                    entered: -1,
-                    flip: false,
+                    rising: false,
                 };
                 self.push_crossings(&lines, inv_r, (base, a, b), out);
             } else {
@@ -300,10 +297,8 @@ impl Sinusoid {
                 let hi = floor_i64(vb).min(max_line);
                 let lines = Lines {
                     first: lo,
-                    step: 1,
                     count: hi + 1 - lo,
-                    entered: 0,
-                    flip: true,
+                    rising: true,
                 };
                 self.push_crossings(&lines, inv_r, (base, a, b), out);
             }
@@ -368,13 +363,11 @@ impl Sinusoid {
     ) {
         let Lines {
             first,
-            step,
             count,
-            entered,
-            flip,
+            rising,
         } = *lines;
         out.reserve(count as usize);
-        let sign = if flip { -1.0 } else { 1.0 };
+        let (step, entered, sign) = if rising { (1, 0, -1.0) } else { (-1, -1, 1.0) };
         let mut done = 0;
         while done < count {
             let line0 = first + step * done;
@@ -1244,22 +1237,20 @@ mod tests {
             let base = 10.0 * rng.unit() - 5.0;
             let a = base + 0.5 * rng.unit();
             let b = a + 3.0 * rng.unit();
-            let flip = rng.unit() < 0.5;
+            let rising = rng.unit() < 0.5;
             let count = (rng.unit() * 13.0) as i64;
             let first = (sine.c + (2.0 * rng.unit() - 1.0) * sine.r) as i64;
-            let (step, entered) = if flip { (1, 0) } else { (-1, -1) };
+            let (step, entered) = if rising { (1, 0) } else { (-1, -1) };
             let lines = Lines {
                 first,
-                step,
                 count,
-                entered,
-                flip,
+                rising,
             };
             let mut want = Vec::new();
             for k in 0..count {
                 let line = first + step * k;
                 let u = ((line as f64 - sine.c) * inv_r).clamp(-1.0, 1.0);
-                let u = if flip { -u } else { u };
+                let u = if rising { -u } else { u };
                 want.push((((base + branchy(u)).clamp(a, b)).to_bits(), line + entered));
             }
             let bits = |c: &[Crossing]| {
