@@ -257,31 +257,110 @@ struct Indexed {
     max: Point2,
 }
 
-fn index_reading(r: &Reading, tolerance: f64) -> Option<Indexed> {
+/// Samples of the arc a reading's box is built from, after the first.
+const BOX_SAMPLES: usize = 16;
+
+/// The cosines a reading's index needs of its half-beamwidth alone, kept
+/// from one reading to the next (a log's readings share a beam).
+#[derive(Debug, Clone, Copy)]
+struct BeamCosines {
+    half: f64,
+    cos_half: f64,
+    cos_half_step: f64,
+}
+
+impl BeamCosines {
+    /// The cosines of `half` (already at most pi), worked out again only
+    /// when it differs from the last one's.
+    fn of(last: &mut Option<BeamCosines>, half: f64) -> BeamCosines {
+        match *last {
+            Some(c) if c.half.to_bits() == half.to_bits() => c,
+            _ => {
+                let dt = 2.0 * half / BOX_SAMPLES as f64;
+                let c = BeamCosines {
+                    half,
+                    cos_half: half.cos(),
+                    cos_half_step: (dt / 2.0).cos(),
+                };
+                *last = Some(c);
+                c
+            }
+        }
+    }
+}
+
+/// The reading's index entry: its beam and its arc's box, from
+/// [`BOX_SAMPLES`]` + 1` samples of the arc padded by the largest sagitta
+/// between two samples and by the tolerance (confirmations reach that
+/// far). `last` carries the beam's cosines between calls.
+fn index_reading(r: &Reading, tolerance: f64, last: &mut Option<BeamCosines>) -> Option<Indexed> {
     if !r.is_well_formed() {
         return None;
     }
     let half = r.half_beamwidth.min(std::f64::consts::PI);
-    // Box from samples of the arc, padded by the largest sagitta between
-    // two samples and by the tolerance (confirmations reach that far).
-    const SAMPLES: usize = 16;
-    let dt = 2.0 * half / SAMPLES as f64;
-    let at = |t: f64| r.sensor + Vector2::new(t.cos(), t.sin()) * r.range;
-    let mut min = at(r.bearing - half);
+    let cosines = BeamCosines::of(last, half);
+    let dt = 2.0 * half / BOX_SAMPLES as f64;
+    let t0 = r.bearing - half;
+    let at = |k: usize| {
+        let t = if k == 0 { t0 } else { t0 + dt * k as f64 };
+        r.sensor + Vector2::new(t.cos(), t.sin()) * r.range
+    };
+    // Only the samples that can hold an extreme are worked out: the box is
+    // the same as from all of them (see `box_samples`).
+    let mut keep = box_samples(t0, dt).unwrap_or((1 << (BOX_SAMPLES + 1)) - 1);
+    let mut min = at(0);
     let mut max = min;
-    for k in 1..=SAMPLES {
-        let p = at(r.bearing - half + dt * k as f64);
+    keep &= !1;
+    while keep != 0 {
+        let p = at(keep.trailing_zeros() as usize);
+        keep &= keep - 1;
         min = Point2::new(min.x.min(p.x), min.y.min(p.y));
         max = Point2::new(max.x.max(p.x), max.y.max(p.y));
     }
-    let pad = r.range * (1.0 - (dt / 2.0).cos()) + tolerance.abs() + 1e-9 * (1.0 + r.range);
+    let pad = r.range * (1.0 - cosines.cos_half_step) + tolerance.abs() + 1e-9 * (1.0 + r.range);
     Some(Indexed {
         reading: *r,
         dir: Vector2::new(r.bearing.cos(), r.bearing.sin()),
-        cos_half: half.cos(),
+        cos_half: cosines.cos_half,
         min: Point2::new(min.x - pad, min.y - pad),
         max: Point2::new(max.x + pad, max.y + pad),
     })
+}
+
+/// The samples `k` (bit `k`, angle `t0 + k dt`, `k` in `0..=BOX_SAMPLES`)
+/// among which the arc's samples reach their least and greatest `x` and
+/// `y`: the two ends and the samples beside each angle where `cos` or
+/// `sin` turns (a multiple of pi/2), one more on either side for the
+/// rounding. Between two turning angles a coordinate is monotonic in the
+/// angle, and the rounding of `cos`, `sin`, the product by the range and
+/// the sum with the sensor keep that order, so no other sample can beat
+/// these. That needs samples whose values differ by far more than the
+/// functions' error (an ulp): two samples a step or more from a turn
+/// differ by at least `1 - cos(dt)`, about `dt^2 / 2`. `None` (all
+/// samples) for steps under 1e-4 radians, where that is under 1e-8, and
+/// for angles beyond 1000 radians, where the turning angles' rounding
+/// grows.
+fn box_samples(t0: f64, dt: f64) -> Option<u32> {
+    use std::f64::consts::{FRAC_PI_2, TAU};
+    if !(dt >= 1e-4 && t0.abs() <= 1e3) {
+        return None;
+    }
+    let last = BOX_SAMPLES as i64;
+    let t_end = t0 + dt * BOX_SAMPLES as f64;
+    let mut keep = 1u32 | 1 << BOX_SAMPLES;
+    for turn in 0..4 {
+        let c = FRAC_PI_2 * f64::from(turn);
+        // The turns `c + TAU m` within a step of the arc.
+        let mut m = ((t0 - dt - c) / TAU).ceil();
+        while c + TAU * m <= t_end + dt {
+            let k = ((c + TAU * m - t0) / dt).floor() as i64;
+            for k in (k - 1).max(0)..=(k + 2).min(last) {
+                keep |= 1 << k;
+            }
+            m += 1.0;
+        }
+    }
+    Some(keep)
 }
 
 /// Uniform bucket grid over rectangles (compressed rows): each bucket
@@ -493,8 +572,10 @@ fn near_in_order(i: usize, j: usize, n: usize) -> impl Iterator<Item = usize> {
 /// Readings that are not well formed take no part.
 pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     let tol = params.range_tolerance.abs();
-    let indexed: Vec<Option<Indexed>> =
-        readings.par_iter().map(|r| index_reading(r, tol)).collect();
+    let indexed: Vec<Option<Indexed>> = readings
+        .par_iter()
+        .map_init(|| None, |last, r| index_reading(r, tol, last))
+        .collect();
     let boxes: Vec<_> = indexed.iter().map(|r| r.map(|r| (r.min, r.max))).collect();
     let extent = boxes
         .iter()
@@ -597,84 +678,93 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
         }
         false
     };
+    // Each split of the readings appends to one list (a list per reading
+    // was a million allocations, and joining them a tenth of a second on
+    // one thread on the 1.05 M-echo floor); the splits are in order.
     let found: Vec<Vec<Point2>> = (0..n)
         .into_par_iter()
-        .map_init(Vec::<u32>::new, |partners, i| {
-            let mut out = Vec::new();
-            let Some(a) = &indexed[i] else { return out };
-            partners.clear();
-            let reach = Vector2::new(max_baseline, max_baseline);
-            let s = a.reading.sensor;
-            let query = Sited::of(a);
-            let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
-            for y in y0..=y1 {
-                for x in x0..=x1 {
-                    // Each reading is listed once, and the pairs are
-                    // taken from their first reading: those after `i`.
-                    let at = near.span(x, y);
-                    let list = &near.items[at.clone()];
-                    let after = list.partition_point(|&j| j as usize <= i);
-                    for (&j, site) in list[after..].iter().zip(&sited[at][after..]) {
-                        if !boxes_meet(&site.bounds, &query.bounds) {
-                            continue;
+        .fold(
+            || (Vec::<u32>::new(), Vec::new()),
+            |(mut partners, mut out), i| {
+                let Some(a) = &indexed[i] else {
+                    return (partners, out);
+                };
+                partners.clear();
+                let reach = Vector2::new(max_baseline, max_baseline);
+                let s = a.reading.sensor;
+                let query = Sited::of(a);
+                let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        // Each reading is listed once, and the pairs are
+                        // taken from their first reading: those after `i`.
+                        let at = near.span(x, y);
+                        let list = &near.items[at.clone()];
+                        let after = list.partition_point(|&j| j as usize <= i);
+                        for (&j, site) in list[after..].iter().zip(&sited[at][after..]) {
+                            if !boxes_meet(&site.bounds, &query.bounds) {
+                                continue;
+                            }
+                            let baseline2 = (site.sensor - s).norm_squared();
+                            if !(baseline2 > 0.0 && baseline2 <= max_baseline2) {
+                                continue;
+                            }
+                            let Some(b) = &indexed[j as usize] else {
+                                continue;
+                            };
+                            if a.min.x > b.max.x
+                                || b.min.x > a.max.x
+                                || a.min.y > b.max.y
+                                || b.min.y > a.max.y
+                            {
+                                continue;
+                            }
+                            partners.push(j);
                         }
-                        let baseline2 = (site.sensor - s).norm_squared();
-                        if !(baseline2 > 0.0 && baseline2 <= max_baseline2) {
-                            continue;
-                        }
-                        let Some(b) = &indexed[j as usize] else {
-                            continue;
-                        };
-                        if a.min.x > b.max.x
-                            || b.min.x > a.max.x
-                            || a.min.y > b.max.y
-                            || b.min.y > a.max.y
-                        {
-                            continue;
-                        }
-                        partners.push(j);
                     }
                 }
-            }
-            // Bounded work per reading: an even, deterministic
-            // subsample of the partners, in input order, when there
-            // are too many.
-            let stride = match params.max_partners {
-                Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
-                _ => 1,
-            };
-            if stride > 1 {
-                partners.sort_unstable();
-            }
-            for &j in partners.iter().step_by(stride) {
-                let ju = j as usize;
-                let Some(b) = &indexed[ju] else { continue };
-                let (ra, rb) = (&a.reading, &b.reading);
-                if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
-                    continue;
+                // Bounded work per reading: an even, deterministic
+                // subsample of the partners, in input order, when there
+                // are too many.
+                let stride = match params.max_partners {
+                    Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
+                    _ => 1,
+                };
+                if stride > 1 {
+                    partners.sort_unstable();
                 }
-                let (pts, m) =
-                    crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
-                for p in &pts[..m] {
-                    let (u, v) = (p - ra.sensor, p - rb.sensor);
-                    let cross = (u.x * v.y - u.y * v.x).abs();
-                    // The angle between the radii, folded into [0, 90]
-                    // degrees like ATM's.
-                    if cross < tan_min * u.dot(&v).abs() {
+                for &j in partners.iter().step_by(stride) {
+                    let ju = j as usize;
+                    let Some(b) = &indexed[ju] else { continue };
+                    let (ra, rb) = (&a.reading, &b.reading);
+                    if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
                         continue;
                     }
-                    if ra.sees(&a.dir, a.cos_half, p)
-                        && rb.sees(&b.dir, b.cos_half, p)
-                        && confirmed(p, i, ju)
-                    {
-                        out.push(*p);
+                    let (pts, m) = crate::geometry::circle_intersections(
+                        ra.sensor, ra.range, rb.sensor, rb.range,
+                    );
+                    for p in &pts[..m] {
+                        let (u, v) = (p - ra.sensor, p - rb.sensor);
+                        let cross = (u.x * v.y - u.y * v.x).abs();
+                        // The angle between the radii, folded into [0, 90]
+                        // degrees like ATM's.
+                        if cross < tan_min * u.dot(&v).abs() {
+                            continue;
+                        }
+                        if ra.sees(&a.dir, a.cos_half, p)
+                            && rb.sees(&b.dir, b.cos_half, p)
+                            && confirmed(p, i, ju)
+                        {
+                            out.push(*p);
+                        }
                     }
                 }
-            }
-            out
-        })
+                (partners, out)
+            },
+        )
+        .map(|(_, out)| out)
         .collect();
-    found.into_iter().flatten().collect()
+    found.concat()
 }
 
 /// The readings of the echoes that have one, in order (see
@@ -721,7 +811,10 @@ mod tests {
     /// without an index: what [`points`] must find, in some order.
     fn brute_force(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
         let tol = params.range_tolerance.abs();
-        let ix: Vec<Option<Indexed>> = readings.iter().map(|r| index_reading(r, tol)).collect();
+        let ix: Vec<Option<Indexed>> = readings
+            .iter()
+            .map(|r| index_reading(r, tol, &mut None))
+            .collect();
         let tan_min = params.min_crossing_angle.tan();
         let mut out = Vec::new();
         for (i, a) in ix.iter().enumerate() {
@@ -789,7 +882,7 @@ mod tests {
                 half_beamwidth: 0.2,
                 range: 0.1 + 5.0 * rng.unit(),
             };
-            let c = index_reading(&r, tol).unwrap();
+            let c = index_reading(&r, tol, &mut None).unwrap();
             let ring = Ring::of(&c, tol);
             for _ in 0..50 {
                 let a = rng.unit() * std::f64::consts::TAU;
@@ -1007,6 +1100,71 @@ mod tests {
                 "{params:?}"
             );
         }
+    }
+
+    /// The box of all the arc's samples, as `index_reading` once built
+    /// it: the reference for the samples it now picks.
+    fn box_of_all_samples(r: &Reading) -> (Point2, Point2) {
+        let half = r.half_beamwidth.min(std::f64::consts::PI);
+        let dt = 2.0 * half / BOX_SAMPLES as f64;
+        let at = |t: f64| r.sensor + Vector2::new(t.cos(), t.sin()) * r.range;
+        let mut min = at(r.bearing - half);
+        let mut max = min;
+        for k in 1..=BOX_SAMPLES {
+            let p = at(r.bearing - half + dt * k as f64);
+            min = Point2::new(min.x.min(p.x), min.y.min(p.y));
+            max = Point2::new(max.x.max(p.x), max.y.max(p.y));
+        }
+        (min, max)
+    }
+
+    #[test]
+    fn the_box_from_the_samples_beside_the_turns_is_the_box_from_all_samples() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let mut rng = crate::test_rng::Lcg(8);
+        let (mut fast, mut cases) = (0, 0);
+        let mut check = |r: Reading| {
+            let tol = DEFAULT_RANGE_TOLERANCE;
+            let c = index_reading(&r, tol, &mut None).unwrap();
+            let (min, max) = box_of_all_samples(&r);
+            let half = r.half_beamwidth.min(PI);
+            let pad =
+                r.range * (1.0 - (half / BOX_SAMPLES as f64).cos()) + tol + 1e-9 * (1.0 + r.range);
+            let want = [min.x - pad, min.y - pad, max.x + pad, max.y + pad];
+            let got = [c.min.x, c.min.y, c.max.x, c.max.y];
+            assert_eq!(want.map(f64::to_bits), got.map(f64::to_bits), "{r:?}");
+            assert_eq!(c.cos_half.to_bits(), half.cos().to_bits());
+            cases += 1;
+            fast += usize::from(box_samples(r.bearing - half, 2.0 * half / 16.0).is_some());
+        };
+        for k in 0..200_000 {
+            let half = match k % 4 {
+                0 => 0.218,
+                1 => 1e-4 * (1.0 + 40.0 * rng.unit()),
+                _ => 3.5 * rng.unit() + 1e-6,
+            };
+            let dt = 2.0 * half.min(PI) / BOX_SAMPLES as f64;
+            let bearing = match k % 5 {
+                // A turn on an end, on a sample, or a hair beside one.
+                0 => FRAC_PI_2 * (k % 16) as f64 - 4.0 * PI + half,
+                1 => FRAC_PI_2 * (k % 16) as f64 - 4.0 * PI + half - dt * (k % 17) as f64,
+                2 => {
+                    let off = (rng.unit() - 0.5) * 1e-12;
+                    FRAC_PI_2 * (k % 16) as f64 - 4.0 * PI + half - dt * (k % 17) as f64 + off
+                }
+                3 => (rng.unit() - 0.5) * 2e3,
+                _ => (rng.unit() - 0.5) * 40.0,
+            };
+            let far = [1.0, 1e3][k % 2];
+            check(Reading {
+                sensor: Point2::new(far * (rng.unit() - 0.5), far * (rng.unit() - 0.5)),
+                bearing,
+                half_beamwidth: half,
+                range: [1e-3, 0.5, 8.0, 1e3][k % 4] * (0.5 + rng.unit()),
+            });
+        }
+        // Nearly all of them take the short way.
+        assert!(fast * 10 > cases * 8, "{fast} of {cases}");
     }
 
     #[test]
