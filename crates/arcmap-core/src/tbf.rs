@@ -92,6 +92,11 @@
 //! - **The sensor grid's entries carry what the partner search tests
 //!   first**, the sensor and the box in `f32` rounded outwards (32 bytes
 //!   an entry), so that it reads them in order instead of each reading.
+//!   They are kept side by side ([`Sites`], one array a field) and tested
+//!   eight at a time (in AVX where the CPU has it, the same decisions),
+//!   and a reading whose buckets are its predecessor's (the same pose's
+//!   other firings) starts each list where the predecessor's run started
+//!   instead of searching it again.
 //! - **The pair's crossing angle before its crossings**: the circles
 //!   cross at the same angle at both points, whose cosine follows from the
 //!   radii and the baseline (no square root). A pair clearly below the
@@ -213,7 +218,8 @@ pub struct TbfParams {
     /// Other readings needed to keep a hypothesis (default 2).
     pub min_confirmations: usize,
     /// Most partners triangulated with each reading (over the readings
-    /// after it in input order that pass the baseline test); beyond that,
+    /// after it in input order that pass the baseline test and whose
+    /// boxes meet its box, see the module docs); beyond that,
     /// an evenly strided deterministic subsample of them in input order.
     /// `None`: all (the pairs, hence the cost, grow with the square of the
     /// reading density). Default [`DEFAULT_MAX_PARTNERS`].
@@ -404,8 +410,18 @@ impl Buckets {
             start: vec![0; nx * ny + 1],
             items: Vec::new(),
         };
-        for (lo, hi) in rects.iter().flatten() {
-            let (x0, x1, y0, y1) = b.range(lo, hi);
+        // Each rectangle's buckets, worked out once for both passes, on
+        // the pool (they were most of the set-up's time on one thread).
+        let ranges: Vec<Option<[usize; 4]>> = rects
+            .par_iter()
+            .map(|r| {
+                r.map(|(lo, hi)| {
+                    let (x0, x1, y0, y1) = b.range(&lo, &hi);
+                    [x0, x1, y0, y1]
+                })
+            })
+            .collect();
+        for &[x0, x1, y0, y1] in ranges.iter().flatten() {
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     b.start[y * nx + x + 1] += 1;
@@ -417,9 +433,8 @@ impl Buckets {
         }
         b.items = vec![0; b.start[nx * ny] as usize];
         let mut fill = b.start.clone();
-        for (i, r) in rects.iter().enumerate() {
-            let Some((lo, hi)) = r else { continue };
-            let (x0, x1, y0, y1) = b.range(lo, hi);
+        for (i, r) in ranges.iter().enumerate() {
+            let Some([x0, x1, y0, y1]) = *r else { continue };
             for y in y0..=y1 {
                 for x in x0..=x1 {
                     let k = y * nx + x;
@@ -431,8 +446,12 @@ impl Buckets {
         Some(b)
     }
 
+    /// The bucket of `v` along an axis from `o` with `n` buckets. The cast
+    /// truncates, which is the floor at and above 0 (below it, and for a
+    /// NaN, the bucket is 0 either way): no call to `floor`, which is not
+    /// an instruction on x86-64's baseline.
     fn cell(&self, v: f64, o: f64, n: usize) -> usize {
-        (((v - o) / self.size).floor().max(0.0) as usize).min(n - 1)
+        (((v - o) / self.size).max(0.0) as usize).min(n - 1)
     }
 
     fn range(&self, min: &Point2, max: &Point2) -> (usize, usize, usize, usize) {
@@ -505,33 +524,178 @@ impl Ring {
     }
 }
 
-/// A reading as the partner search looks at it first, beside its entry
-/// in the sensor grid: its sensor (the baseline test's own `f64`s) and
-/// its box rounded outwards to `f32`, which meets another's so rounded
-/// wherever the exact boxes meet.
-#[derive(Debug, Clone, Copy)]
-struct Sited {
-    sensor: Point2,
-    bounds: [f32; 4],
+/// Entries of the sensor grid a partner search tests at once: one AVX
+/// register of `f32`s.
+const SITE_LANES: usize = 8;
+
+/// The sensor grid's entries as the partner search looks at them first,
+/// side by side in the grid's order: each reading's sensor (the baseline
+/// test's own `f64`s) and its box rounded outwards to `f32`, which meets
+/// another's so rounded wherever the exact boxes meet. The search reads
+/// them in bucket order, eight at a time, not the readings (a cache miss
+/// each). [`SITE_LANES`] entries that pass nothing follow the last, so
+/// that eight can be read from any entry.
+struct Sites {
+    min_x: Vec<f32>,
+    min_y: Vec<f32>,
+    max_x: Vec<f32>,
+    max_y: Vec<f32>,
+    x: Vec<f64>,
+    y: Vec<f64>,
 }
 
-impl Sited {
-    /// An entry no box meets and no baseline passes (a reading that is
-    /// not well formed is in no list, so this is never read).
-    const NONE: Sited = Sited {
-        sensor: Point2::new(f64::NAN, f64::NAN),
-        bounds: [
-            f32::INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NEG_INFINITY,
-        ],
-    };
+impl Sites {
+    /// The sites of the readings `items` lists, in its order (a reading
+    /// that is not well formed is in no list; its site, were it listed,
+    /// would pass nothing: an empty box, a NaN sensor).
+    fn of(items: &[u32], indexed: &[Option<Indexed>]) -> Sites {
+        let none = (
+            [
+                f32::INFINITY,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::NEG_INFINITY,
+            ],
+            Point2::new(f64::NAN, f64::NAN),
+        );
+        let site = |k: Option<&u32>| {
+            k.and_then(|&k| indexed[k as usize].as_ref())
+                .map_or(none, |c| (f32_box(&c.min, &c.max), c.reading.sensor))
+        };
+        let all: Vec<_> = (0..items.len() + SITE_LANES)
+            .into_par_iter()
+            .map(|e| site(items.get(e)))
+            .collect();
+        Sites {
+            min_x: all.iter().map(|(b, _)| b[0]).collect(),
+            min_y: all.iter().map(|(b, _)| b[1]).collect(),
+            max_x: all.iter().map(|(b, _)| b[2]).collect(),
+            max_y: all.iter().map(|(b, _)| b[3]).collect(),
+            x: all.iter().map(|(_, s)| s.x).collect(),
+            y: all.iter().map(|(_, s)| s.y).collect(),
+        }
+    }
 
-    fn of(c: &Indexed) -> Sited {
-        Sited {
-            sensor: c.reading.sensor,
-            bounds: f32_box(&c.min, &c.max),
+    /// The entries of `spans` (runs of entries, in order) whose box meets
+    /// `bounds` (as [`boxes_meet`]) and whose sensor is more than 0 and at
+    /// most `sqrt(max2)` from `s` (the squared distance as
+    /// `Vector2::norm_squared` works it out), appended to `out` in order.
+    fn scan(
+        &self,
+        spans: &[std::ops::Range<usize>],
+        bounds: &[f32; 4],
+        s: Point2,
+        max2: f64,
+        out: &mut Vec<u32>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX, checked just above.
+            return unsafe { self.scan_avx(spans, bounds, s, max2, out) };
+        }
+        scan_by(spans, out, |e| self.passing_plain(e, bounds, s, max2));
+    }
+
+    /// [`Sites::scan`] with AVX's test of eight entries at once, and the
+    /// loop compiled for AVX around it, so that the test is inlined.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn scan_avx(
+        &self,
+        spans: &[std::ops::Range<usize>],
+        bounds: &[f32; 4],
+        s: Point2,
+        max2: f64,
+        out: &mut Vec<u32>,
+    ) {
+        // SAFETY: this function runs only where AVX is.
+        scan_by(spans, out, |e| unsafe {
+            self.passing_avx(e, bounds, s, max2)
+        });
+    }
+
+    /// Of the eight entries from `at`, those that [`Sites::scan`] keeps, as
+    /// bits (entry `at + l` is bit `l`), entry by entry: what
+    /// [`Sites::passing_avx`] must give, and what runs without AVX.
+    fn passing_plain(&self, at: usize, bounds: &[f32; 4], s: Point2, max2: f64) -> u32 {
+        (0..SITE_LANES).fold(0, |bits, l| {
+            let e = at + l;
+            let b = [self.min_x[e], self.min_y[e], self.max_x[e], self.max_y[e]];
+            let d2 = (Point2::new(self.x[e], self.y[e]) - s).norm_squared();
+            let pass = boxes_meet(&b, bounds) & (d2 > 0.0) & (d2 <= max2);
+            bits | u32::from(pass) << l
+        })
+    }
+
+    /// [`Sites::passing_plain`] in AVX, eight boxes and four sensors to a
+    /// register: the same IEEE operations in the same order (no fused
+    /// multiply-add; ordered compares, false for a NaN as `<=` is), so the
+    /// same decisions, which a test checks lane by lane.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    #[inline]
+    unsafe fn passing_avx(&self, at: usize, bounds: &[f32; 4], s: Point2, max2: f64) -> u32 {
+        use std::arch::x86_64::*;
+        assert!(at + SITE_LANES <= self.x.len());
+        // SAFETY (every load): entries `at .. at + 8` exist in every
+        // array, checked just above; unaligned loads read any address.
+        let ps = |a: &[f32]| unsafe { _mm256_loadu_ps(a.as_ptr().add(at)) };
+        let [qx0, qy0, qx1, qy1] = bounds.map(|v| _mm256_set1_ps(v));
+        // `boxes_meet(entry, bounds)`.
+        let boxes = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_x), qx1),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(qx0, ps(&self.max_x)),
+            ),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_y), qy1),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(qy0, ps(&self.max_y)),
+            ),
+        );
+        let box_bits = _mm256_movemask_ps(boxes) as u32;
+        if box_bits == 0 {
+            // Most groups of eight (readings looking elsewhere).
+            return 0;
+        }
+        let (sx, sy, m2, zero) = (
+            _mm256_set1_pd(s.x),
+            _mm256_set1_pd(s.y),
+            _mm256_set1_pd(max2),
+            _mm256_setzero_pd(),
+        );
+        let near = |h: usize| {
+            // SAFETY: entries `at + 4 h .. at + 4 h + 4`, of the eight.
+            let pd = |a: &[f64]| unsafe { _mm256_loadu_pd(a.as_ptr().add(at + 4 * h)) };
+            let dx = _mm256_sub_pd(pd(&self.x), sx);
+            let dy = _mm256_sub_pd(pd(&self.y), sy);
+            let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let pass = _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GT_OQ>(d2, zero),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(d2, m2),
+            );
+            _mm256_movemask_pd(pass) as u32
+        };
+        box_bits & (near(0) | near(1) << 4)
+    }
+}
+
+/// The loop of [`Sites::scan`] around a test of eight entries from a
+/// given one (bits of the passing ones); the entries past a span's end
+/// are tested too (the sites' padding is there for the last) and left out.
+#[inline(always)]
+fn scan_by(spans: &[std::ops::Range<usize>], out: &mut Vec<u32>, passing: impl Fn(usize) -> u32) {
+    for span in spans {
+        let mut e = span.start;
+        while e < span.end {
+            let mut bits = passing(e);
+            if span.end - e < SITE_LANES {
+                bits &= (1 << (span.end - e)) - 1;
+            }
+            while bits != 0 {
+                out.push((e + bits.trailing_zeros() as usize) as u32);
+                bits &= bits - 1;
+            }
+            e += SITE_LANES;
         }
     }
 }
@@ -563,6 +727,23 @@ fn near_in_order(i: usize, j: usize, n: usize) -> impl Iterator<Item = usize> {
     // Where the two windows meet, the second starts after the first.
     let second = (j.saturating_sub(w)).max(first.end)..(j + w + 1).min(n);
     first.chain(second).filter(move |&k| k != i && k != j)
+}
+
+/// What a run of the partner search keeps from one reading to the next:
+/// its lists, reused, and the points found.
+#[derive(Default)]
+struct Search {
+    /// The reading's partners.
+    partners: Vec<u32>,
+    /// The buckets of the sensor grid the last reading looked in.
+    window: Option<(usize, usize, usize, usize)>,
+    /// The runs of the sensor grid's entries after the last reading, in
+    /// those buckets.
+    spans: Vec<std::ops::Range<usize>>,
+    /// Those entries that pass [`Sites::scan`].
+    passed: Vec<u32>,
+    /// The points found, in reading order.
+    points: Vec<Point2>,
 }
 
 /// The kept TBF points, in reading order (pairs `(i, j)`, `i < j`, by `i`
@@ -614,14 +795,7 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     let Some(near) = Buckets::build(&sensors, max_baseline / 2.0) else {
         return Vec::new();
     };
-    // Beside each entry, what the partner search tests first, so that it
-    // reads the entries in bucket order, not the readings (a cache miss
-    // each).
-    let sited: Vec<Sited> = near
-        .items
-        .par_iter()
-        .map(|&k| indexed[k as usize].as_ref().map_or(Sited::NONE, Sited::of))
-        .collect();
+    let sites = Sites::of(&near.items, &indexed);
     let n = indexed.len();
     let tan_min = params.min_crossing_angle.max(0.0).tan();
     // Two circles cross at the same angle at both points, the angle
@@ -683,86 +857,96 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     // one thread on the 1.05 M-echo floor); the splits are in order.
     let found: Vec<Vec<Point2>> = (0..n)
         .into_par_iter()
-        .fold(
-            || (Vec::<u32>::new(), Vec::new()),
-            |(mut partners, mut out), i| {
-                let Some(a) = &indexed[i] else {
-                    return (partners, out);
-                };
-                partners.clear();
-                let reach = Vector2::new(max_baseline, max_baseline);
-                let s = a.reading.sensor;
-                let query = Sited::of(a);
-                let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
+        .fold(Search::default, |mut search, i| {
+            let Search {
+                partners,
+                window,
+                spans,
+                passed,
+                points: out,
+            } = &mut search;
+            let Some(a) = &indexed[i] else {
+                return search;
+            };
+            partners.clear();
+            let reach = Vector2::new(max_baseline, max_baseline);
+            let s = a.reading.sensor;
+            let query = f32_box(&a.min, &a.max);
+            let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
+            // Each reading is listed once, and the pairs are taken
+            // from their first reading: those after `i`.
+            if *window == Some((x0, x1, y0, y1)) {
+                // The last reading's buckets (the same pose's other
+                // firings, mostly): its runs start at or before this
+                // one's, a step at most (the lists hold no readings
+                // between the two but this one).
+                for span in spans.iter_mut() {
+                    while span.start < span.end && near.items[span.start] as usize <= i {
+                        span.start += 1;
+                    }
+                }
+            } else {
+                spans.clear();
                 for y in y0..=y1 {
                     for x in x0..=x1 {
-                        // Each reading is listed once, and the pairs are
-                        // taken from their first reading: those after `i`.
                         let at = near.span(x, y);
                         let list = &near.items[at.clone()];
-                        let after = list.partition_point(|&j| j as usize <= i);
-                        for (&j, site) in list[after..].iter().zip(&sited[at][after..]) {
-                            if !boxes_meet(&site.bounds, &query.bounds) {
-                                continue;
-                            }
-                            let baseline2 = (site.sensor - s).norm_squared();
-                            if !(baseline2 > 0.0 && baseline2 <= max_baseline2) {
-                                continue;
-                            }
-                            let Some(b) = &indexed[j as usize] else {
-                                continue;
-                            };
-                            if a.min.x > b.max.x
-                                || b.min.x > a.max.x
-                                || a.min.y > b.max.y
-                                || b.min.y > a.max.y
-                            {
-                                continue;
-                            }
-                            partners.push(j);
-                        }
+                        spans.push(at.start + list.partition_point(|&j| j as usize <= i)..at.end);
                     }
                 }
-                // Bounded work per reading: an even, deterministic
-                // subsample of the partners, in input order, when there
-                // are too many.
-                let stride = match params.max_partners {
-                    Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
-                    _ => 1,
+                *window = Some((x0, x1, y0, y1));
+            }
+            passed.clear();
+            sites.scan(spans, &query, s, max_baseline2, passed);
+            for &e in passed.iter() {
+                let j = near.items[e as usize];
+                let Some(b) = &indexed[j as usize] else {
+                    continue;
                 };
-                if stride > 1 {
-                    partners.sort_unstable();
+                if a.min.x > b.max.x || b.min.x > a.max.x || a.min.y > b.max.y || b.min.y > a.max.y
+                {
+                    continue;
                 }
-                for &j in partners.iter().step_by(stride) {
-                    let ju = j as usize;
-                    let Some(b) = &indexed[ju] else { continue };
-                    let (ra, rb) = (&a.reading, &b.reading);
-                    if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
+                partners.push(j);
+            }
+            // Bounded work per reading: an even, deterministic
+            // subsample of the partners, in input order, when there
+            // are too many.
+            let stride = match params.max_partners {
+                Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
+                _ => 1,
+            };
+            if stride > 1 {
+                partners.sort_unstable();
+            }
+            for &j in partners.iter().step_by(stride) {
+                let ju = j as usize;
+                let Some(b) = &indexed[ju] else { continue };
+                let (ra, rb) = (&a.reading, &b.reading);
+                if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
+                    continue;
+                }
+                let (pts, m) =
+                    crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
+                for p in &pts[..m] {
+                    let (u, v) = (p - ra.sensor, p - rb.sensor);
+                    let cross = (u.x * v.y - u.y * v.x).abs();
+                    // The angle between the radii, folded into [0, 90]
+                    // degrees like ATM's.
+                    if cross < tan_min * u.dot(&v).abs() {
                         continue;
                     }
-                    let (pts, m) = crate::geometry::circle_intersections(
-                        ra.sensor, ra.range, rb.sensor, rb.range,
-                    );
-                    for p in &pts[..m] {
-                        let (u, v) = (p - ra.sensor, p - rb.sensor);
-                        let cross = (u.x * v.y - u.y * v.x).abs();
-                        // The angle between the radii, folded into [0, 90]
-                        // degrees like ATM's.
-                        if cross < tan_min * u.dot(&v).abs() {
-                            continue;
-                        }
-                        if ra.sees(&a.dir, a.cos_half, p)
-                            && rb.sees(&b.dir, b.cos_half, p)
-                            && confirmed(p, i, ju)
-                        {
-                            out.push(*p);
-                        }
+                    if ra.sees(&a.dir, a.cos_half, p)
+                        && rb.sees(&b.dir, b.cos_half, p)
+                        && confirmed(p, i, ju)
+                    {
+                        out.push(*p);
                     }
                 }
-                (partners, out)
-            },
-        )
-        .map(|(_, out)| out)
+            }
+            search
+        })
+        .map(|search| search.points)
         .collect();
     found.concat()
 }
@@ -819,13 +1003,27 @@ mod tests {
         let mut out = Vec::new();
         for (i, a) in ix.iter().enumerate() {
             let Some(a) = a else { continue };
-            for (j, b) in ix.iter().enumerate().skip(i + 1) {
-                let Some(b) = b else { continue };
+            // The partners: after `i`, boxes that meet, the baseline.
+            let partners: Vec<usize> = (i + 1..ix.len())
+                .filter(|&j| {
+                    ix[j].as_ref().is_some_and(|b| {
+                        let baseline2 = (b.reading.sensor - a.reading.sensor).norm_squared();
+                        baseline2 > 0.0
+                            && baseline2 <= params.max_baseline.powi(2)
+                            && a.min.x <= b.max.x
+                            && b.min.x <= a.max.x
+                            && a.min.y <= b.max.y
+                            && b.min.y <= a.max.y
+                    })
+                })
+                .collect();
+            let stride = match params.max_partners {
+                Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
+                _ => 1,
+            };
+            for j in partners.into_iter().step_by(stride) {
+                let b = ix[j].as_ref().unwrap();
                 let (ra, rb) = (&a.reading, &b.reading);
-                let baseline2 = (rb.sensor - ra.sensor).norm_squared();
-                if !(baseline2 > 0.0 && baseline2 <= params.max_baseline.powi(2)) {
-                    continue;
-                }
                 let (pts, m) =
                     crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
                 for p in &pts[..m] {
@@ -938,15 +1136,35 @@ mod tests {
                 }
             })
             .collect();
-        for (max_baseline, min_confirmations) in [(0.5, 2), (0.25, 1), (2.0, 2), (5.0, 0)] {
+        let runs = [
+            (0.5, 2, None),
+            (0.25, 1, None),
+            (2.0, 2, None),
+            (5.0, 0, None),
+            // Caps that bite (the partners' set and order decide which
+            // are triangulated).
+            (0.5, 1, Some(2)),
+            (2.0, 1, Some(7)),
+        ];
+        for (max_baseline, min_confirmations, max_partners) in runs {
             let params = TbfParams {
                 max_baseline,
                 min_confirmations,
-                max_partners: None,
+                max_partners,
                 ..TbfParams::default()
             };
             let want = brute_force(&readings, &params);
             assert!(!want.is_empty(), "no points at all for {params:?}");
+            if max_partners.is_some() {
+                let all = TbfParams {
+                    max_partners: None,
+                    ..params
+                };
+                assert!(
+                    brute_force(&readings, &all).len() > want.len(),
+                    "{params:?}"
+                );
+            }
             assert_eq!(
                 sorted_bits(&points(&readings, &params)),
                 sorted_bits(&want),
@@ -1165,6 +1383,78 @@ mod tests {
         }
         // Nearly all of them take the short way.
         assert!(fast * 10 > cases * 8, "{fast} of {cases}");
+    }
+
+    #[test]
+    fn the_sites_scan_in_avx_keeps_the_entries_the_plain_test_keeps() {
+        // Readings around a query, some not well formed (never listed, but
+        // their sites must pass nothing), baselines on the threshold, boxes
+        // touching the query's.
+        let mut rng = crate::test_rng::Lcg(77);
+        let mut readings: Vec<Reading> = (0..3000)
+            .map(|_| Reading {
+                sensor: Point2::new(rng.unit() - 0.5, rng.unit() - 0.5),
+                bearing: rng.unit() * std::f64::consts::TAU,
+                half_beamwidth: BEAM,
+                range: 0.05 + rng.unit(),
+            })
+            .collect();
+        readings[5].range = f64::NAN;
+        readings[6].half_beamwidth = -1.0;
+        let tol = DEFAULT_RANGE_TOLERANCE;
+        let indexed: Vec<Option<Indexed>> = readings
+            .iter()
+            .map(|r| index_reading(r, tol, &mut None))
+            .collect();
+        let items: Vec<u32> = (0..readings.len() as u32).collect();
+        let sites = Sites::of(&items, &indexed);
+        let (mut kept, mut tested) = (0, 0);
+        for (q, a) in indexed.iter().enumerate().take(200) {
+            let Some(a) = a else { continue };
+            let s = a.reading.sensor;
+            let mut bounds = f32_box(&a.min, &a.max);
+            let mut max2 = 0.16;
+            if q % 3 == 0 {
+                // A baseline exactly at the threshold, a box edge exactly
+                // on another's.
+                let e = 100 + q;
+                max2 = (Point2::new(sites.x[e], sites.y[e]) - s).norm_squared();
+                bounds[0] = sites.max_x[e];
+            }
+            for at in 0..items.len() {
+                let plain = sites.passing_plain(at, &bounds, s, max2);
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx") {
+                    // SAFETY: the CPU has AVX, checked just above.
+                    let avx = unsafe { sites.passing_avx(at, &bounds, s, max2) };
+                    assert_eq!(avx, plain, "query {q}, entries from {at}");
+                }
+                kept += plain.count_ones();
+                tested += SITE_LANES;
+            }
+            // The scan over runs keeps what the lanes keep, in order.
+            let spans = [0..7, 9..9, 20..300, 2990..3000];
+            let mut got = Vec::new();
+            sites.scan(&spans, &bounds, s, max2, &mut got);
+            let want: Vec<u32> = spans
+                .iter()
+                .flat_map(|r| r.clone())
+                .filter(|&e| sites.passing_plain(e, &bounds, s, max2) & 1 == 1)
+                .map(|e| e as u32)
+                .collect();
+            assert_eq!(got, want, "query {q}");
+        }
+        assert!(
+            kept > 0 && (kept as usize) < tested / 4,
+            "{kept} of {tested}"
+        );
+        for e in [5, 6] {
+            let p = Point2::new(0.0, 0.0);
+            assert_eq!(
+                sites.passing_plain(e, &[-9.0, -9.0, 9.0, 9.0], p, 9.0) & 1,
+                0
+            );
+        }
     }
 
     #[test]
