@@ -381,13 +381,17 @@ struct Buckets {
 }
 
 impl Buckets {
-    /// The grid of `rects` (`None`s are left out) with buckets of edge
-    /// `size`, or coarser where that would make more than 16 buckets a
-    /// rectangle (memory and set-up stay linear); `None` when there are no
-    /// rectangles.
-    fn build(rects: &[Option<(Point2, Point2)>], size: f64) -> Option<Buckets> {
-        let mut some = rects.iter().flatten();
-        let &(mut min, mut max) = some.next()?;
+    /// The grid of the rectangles `rect(i)`, `i` below `n` (`None`s are
+    /// left out), with buckets of edge `size`, or coarser where that would
+    /// make more than 16 buckets a rectangle (memory and set-up stay
+    /// linear); `None` when there are no rectangles.
+    fn build(
+        n: usize,
+        rect: impl Fn(usize) -> Option<(Point2, Point2)> + Sync,
+        size: f64,
+    ) -> Option<Buckets> {
+        let mut some = (0..n).filter_map(&rect);
+        let (mut min, mut max) = some.next()?;
         let mut count = 1usize;
         for (lo, hi) in some {
             min = Point2::new(min.x.min(lo.x), min.y.min(lo.y));
@@ -412,10 +416,10 @@ impl Buckets {
         };
         // Each rectangle's buckets, worked out once for both passes, on
         // the pool (they were most of the set-up's time on one thread).
-        let ranges: Vec<Option<[usize; 4]>> = rects
-            .par_iter()
-            .map(|r| {
-                r.map(|(lo, hi)| {
+        let ranges: Vec<Option<[usize; 4]>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                rect(i).map(|(lo, hi)| {
                     let (x0, x1, y0, y1) = b.range(&lo, &hi);
                     [x0, x1, y0, y1]
                 })
@@ -567,12 +571,12 @@ impl Sites {
             .map(|e| site(items.get(e)))
             .collect();
         Sites {
-            min_x: all.iter().map(|(b, _)| b[0]).collect(),
-            min_y: all.iter().map(|(b, _)| b[1]).collect(),
-            max_x: all.iter().map(|(b, _)| b[2]).collect(),
-            max_y: all.iter().map(|(b, _)| b[3]).collect(),
-            x: all.iter().map(|(_, s)| s.x).collect(),
-            y: all.iter().map(|(_, s)| s.y).collect(),
+            min_x: all.par_iter().map(|(b, _)| b[0]).collect(),
+            min_y: all.par_iter().map(|(b, _)| b[1]).collect(),
+            max_x: all.par_iter().map(|(b, _)| b[2]).collect(),
+            max_y: all.par_iter().map(|(b, _)| b[3]).collect(),
+            x: all.par_iter().map(|(_, s)| s.x).collect(),
+            y: all.par_iter().map(|(_, s)| s.y).collect(),
         }
     }
 
@@ -752,34 +756,44 @@ struct Search {
 /// more and confirmed by enough other readings (see the module docs).
 /// Readings that are not well formed take no part.
 pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
+    points_in_runs(readings, params).concat()
+}
+
+/// [`points`] as runs of readings give them, in order (joined only where
+/// a caller needs one list: on the 1.05 M-echo floor the join took a
+/// twentieth of a second on one thread).
+fn points_in_runs(readings: &[Reading], params: &TbfParams) -> Vec<Vec<Point2>> {
     let tol = params.range_tolerance.abs();
     let indexed: Vec<Option<Indexed>> = readings
         .par_iter()
         .map_init(|| None, |last, r| index_reading(r, tol, last))
         .collect();
-    let boxes: Vec<_> = indexed.iter().map(|r| r.map(|r| (r.min, r.max))).collect();
-    let extent = boxes
+    let n = indexed.len();
+    let extent = indexed
         .iter()
         .flatten()
-        .map(|(lo, hi)| (hi.x - lo.x).max(hi.y - lo.y))
+        .map(|r| (r.max.x - r.min.x).max(r.max.y - r.min.y))
         .sum::<f64>();
     // Confirmations look up the readings whose boxes hold a hypothesis:
     // buckets of half the mean box.
-    let count = boxes.iter().flatten().count().max(1);
-    let Some(buckets) = Buckets::build(&boxes, extent / count as f64 / 2.0) else {
+    let count = indexed.iter().flatten().count().max(1);
+    let boxes = |i: usize| indexed[i].map(|r| (r.min, r.max));
+    let Some(buckets) = Buckets::build(n, boxes, extent / count as f64 / 2.0) else {
         return Vec::new();
     };
     // Beside each entry, what rules most of them out without reading the
-    // reading (half of them pass the box test, a few the ring).
+    // reading (half of them pass the box test, a few the ring): worked
+    // out once a reading, then copied to its entries.
+    let ring_of: Vec<Ring> = indexed
+        .par_iter()
+        .map(|c| c.as_ref().map_or(Ring::ANY, |c| Ring::of(c, tol)))
+        .collect();
     let rings: Vec<Ring> = buckets
         .items
         .par_iter()
-        .map(|&k| {
-            indexed[k as usize]
-                .as_ref()
-                .map_or(Ring::ANY, |c| Ring::of(c, tol))
-        })
+        .map(|&k| ring_of[k as usize])
         .collect();
+    drop(ring_of);
     // Partners are looked up by sensor position: all of them are within
     // `max_baseline`, and where the same places are measured again and
     // again most readings whose boxes overlap are from sensors farther
@@ -788,15 +802,11 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
     if max_baseline.is_nan() || max_baseline <= 0.0 {
         return Vec::new();
     }
-    let sensors: Vec<_> = indexed
-        .iter()
-        .map(|r| r.map(|r| (r.reading.sensor, r.reading.sensor)))
-        .collect();
-    let Some(near) = Buckets::build(&sensors, max_baseline / 2.0) else {
+    let sensors = |i: usize| indexed[i].map(|r| (r.reading.sensor, r.reading.sensor));
+    let Some(near) = Buckets::build(n, sensors, max_baseline / 2.0) else {
         return Vec::new();
     };
     let sites = Sites::of(&near.items, &indexed);
-    let n = indexed.len();
     let tan_min = params.min_crossing_angle.max(0.0).tan();
     // Two circles cross at the same angle at both points, the angle
     // between the radii there, whose cosine is `(ra^2 + rb^2 - d^2) / (2
@@ -948,7 +958,7 @@ pub fn points(readings: &[Reading], params: &TbfParams) -> Vec<Point2> {
         })
         .map(|search| search.points)
         .collect();
-    found.concat()
+    found
 }
 
 /// The readings of the echoes that have one, in order (see
@@ -962,7 +972,10 @@ pub fn readings_of(echoes: &[Echo]) -> Vec<Reading> {
 
 /// The TBF map: value 1 in the cell of each kept point.
 pub fn map(readings: &[Reading], spec: &GridSpec, params: &TbfParams) -> BinaryMap {
-    BinaryMap::of_points(*spec, points(readings, params))
+    BinaryMap::of_points(
+        *spec,
+        points_in_runs(readings, params).into_iter().flatten(),
+    )
 }
 
 #[cfg(test)]
