@@ -106,7 +106,11 @@
 //! TBF's method time there (`arcmap process -m tbf --resolution 0.02` of
 //! the 1.05 M log, the report's `cpu_ms`), old and new binaries
 //! alternately: 3.5-3.9 s before, 2.2-2.5 s after; the peak memory 25 MB
-//! more.
+//! more. Stop 30 took it to 1.28-2.06 s (against 1.68-2.77 s, side by
+//! side in a noisy hour), the same points, with the entries tested
+//! eight at a time, each reading's box from the samples beside its arc's
+//! turns (`box_samples`) and a set-up without copies; the run's peak
+//! fell from about 720 MB to 470-490 MB.
 //!
 //! ```
 //! use arcmap_core::tbf::{self, Reading, TbfParams};
