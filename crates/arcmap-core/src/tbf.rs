@@ -92,7 +92,7 @@
 //! - **The sensor grid's entries carry what the partner search tests
 //!   first**, the sensor and the box in `f32` rounded outwards (32 bytes
 //!   an entry), so that it reads them in order instead of each reading.
-//!   They are kept side by side ([`Sites`], one array a field) and tested
+//!   They are kept side by side (`Sites`, one array a field) and tested
 //!   eight at a time (in AVX where the CPU has it, the same decisions),
 //!   and a reading whose buckets are its predecessor's (the same pose's
 //!   other firings) starts each list where the predecessor's run started
