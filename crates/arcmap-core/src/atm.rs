@@ -1251,18 +1251,15 @@ impl Chunk {
         // one register of f32s or two of f64s; unaligned loads read any
         // address.
         let ps = |a: &[f32; LANES]| unsafe { _mm256_loadu_ps(a.as_ptr()) };
-        let [qx0, qy0, qx1, qy1] = q.bounds.map(|v| _mm256_set1_ps(v));
-        let boxes = _mm256_and_ps(
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_x), qx1),
-                _mm256_cmp_ps::<_CMP_LE_OQ>(qx0, ps(&self.max_x)),
-            ),
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_y), qy1),
-                _mm256_cmp_ps::<_CMP_LE_OQ>(qy0, ps(&self.max_y)),
-            ),
+        let box_bits = crate::geometry::boxes_meet_avx(
+            [
+                ps(&self.min_x),
+                ps(&self.min_y),
+                ps(&self.max_x),
+                ps(&self.max_y),
+            ],
+            &q.bounds,
         );
-        let box_bits = _mm256_movemask_ps(boxes) as u32;
         if box_bits == 0 {
             // Most chunks (a pass of the robot elsewhere): no more work.
             return 0;

@@ -162,6 +162,31 @@ pub(crate) fn boxes_meet(a: &[f32; 4], b: &[f32; 4]) -> bool {
     (a[0] <= b[2]) & (b[0] <= a[2]) & (a[1] <= b[3]) & (b[1] <= a[3])
 }
 
+/// [`boxes_meet`] of eight boxes at once, their bounds a register each,
+/// against `q`: bit `l` for lane `l` (ordered compares, false for a NaN
+/// as `<=` is). ATM's and TBF's list scans.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub(crate) fn boxes_meet_avx(
+    [min_x, min_y, max_x, max_y]: [std::arch::x86_64::__m256; 4],
+    q: &[f32; 4],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let [qx0, qy0, qx1, qy1] = q.map(|v| _mm256_set1_ps(v));
+    let boxes = _mm256_and_ps(
+        _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_LE_OQ>(min_x, qx1),
+            _mm256_cmp_ps::<_CMP_LE_OQ>(qx0, max_x),
+        ),
+        _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_LE_OQ>(min_y, qy1),
+            _mm256_cmp_ps::<_CMP_LE_OQ>(qy0, max_y),
+        ),
+    );
+    _mm256_movemask_ps(boxes) as u32
+}
+
 /// `v` as the nearest `f32` at or above it: for bounds kept in `f32` that
 /// must not shrink (ATM's and TBF's list entries).
 pub(crate) fn f32_up(v: f64) -> f32 {

@@ -130,6 +130,8 @@
 //! ```
 
 use crate::echo::{Echo, EchoError};
+#[cfg(target_arch = "x86_64")]
+use crate::geometry::boxes_meet_avx;
 use crate::geometry::{boxes_meet, circles_may_cross, f32_box, f32_down, f32_up, Point2, Vector2};
 use crate::grid::GridSpec;
 use crate::map::BinaryMap;
@@ -648,19 +650,15 @@ impl Sites {
         // SAFETY (every load): entries `at .. at + 8` exist in every
         // array, checked just above; unaligned loads read any address.
         let ps = |a: &[f32]| unsafe { _mm256_loadu_ps(a.as_ptr().add(at)) };
-        let [qx0, qy0, qx1, qy1] = bounds.map(|v| _mm256_set1_ps(v));
-        // `boxes_meet(entry, bounds)`.
-        let boxes = _mm256_and_ps(
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_x), qx1),
-                _mm256_cmp_ps::<_CMP_LE_OQ>(qx0, ps(&self.max_x)),
-            ),
-            _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_LE_OQ>(ps(&self.min_y), qy1),
-                _mm256_cmp_ps::<_CMP_LE_OQ>(qy0, ps(&self.max_y)),
-            ),
+        let box_bits = boxes_meet_avx(
+            [
+                ps(&self.min_x),
+                ps(&self.min_y),
+                ps(&self.max_x),
+                ps(&self.max_y),
+            ],
+            bounds,
         );
-        let box_bits = _mm256_movemask_ps(boxes) as u32;
         if box_bits == 0 {
             // Most groups of eight (readings looking elsewhere).
             return 0;
