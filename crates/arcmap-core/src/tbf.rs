@@ -90,8 +90,9 @@
 //!   are too few is the bucket counted, from zero. Both count the
 //!   readings that pass the rule, so the answer is the same.
 //! - **The sensor grid's entries carry what the partner search tests
-//!   first**, the sensor and the box in `f32` rounded outwards (32 bytes
-//!   an entry), so that it reads them in order instead of each reading.
+//!   first**, the sensor, the range and the box in `f32` rounded
+//!   outwards (40 bytes an entry), so that it reads them in order instead
+//!   of each reading.
 //!   They are kept side by side (`Sites`, one array a field) and tested
 //!   eight at a time (in AVX where the CPU has it, the same decisions),
 //!   and a reading whose buckets are its predecessor's (the same pose's
@@ -101,7 +102,11 @@
 //!   cross at the same angle at both points, whose cosine follows from the
 //!   radii and the baseline (no square root). A pair clearly below the
 //!   threshold (a millionth in the cosine) or whose circles miss is
-//!   dropped; 5 in 6 of the crossings were.
+//!   dropped; 5 in 6 of the crossings were. Where a reading's cap cannot
+//!   bite (no more entries pass the box and baseline than
+//!   [`TbfParams::max_partners`], every reading of that floor) this test
+//!   is made in the sites' scan too, so that the search reads the
+//!   readings of the 9.9 M pairs that may cross, not of all 71 M.
 //!
 //! TBF's method time there (`arcmap process -m tbf --resolution 0.02` of
 //! the 1.05 M log, the report's `cpu_ms`), old and new binaries
@@ -110,7 +115,8 @@
 //! side in a noisy hour), the same points, with the entries tested
 //! eight at a time, each reading's box from the samples beside its arc's
 //! turns (`box_samples`) and a set-up without copies; the run's peak
-//! fell from about 720 MB to 470-490 MB.
+//! fell from about 720 MB to 470-490 MB. Stop 31's circles' test in the
+//! scan: 0.91-0.98 s against 1.16-1.20 s (a quiet hour).
 //!
 //! ```
 //! use arcmap_core::tbf::{self, Reading, TbfParams};
@@ -539,9 +545,10 @@ impl Ring {
 const SITE_LANES: usize = 8;
 
 /// The sensor grid's entries as the partner search looks at them first,
-/// side by side in the grid's order: each reading's sensor (the baseline
-/// test's own `f64`s) and its box rounded outwards to `f32`, which meets
-/// another's so rounded wherever the exact boxes meet. The search reads
+/// side by side in the grid's order: each reading's sensor and range (the
+/// baseline's and the circles' tests' own `f64`s) and its box rounded
+/// outwards to `f32`, which meets another's so rounded wherever the exact
+/// boxes meet. The search reads
 /// them in bucket order, eight at a time, not the readings (a cache miss
 /// each). [`SITE_LANES`] entries that pass nothing follow the last, so
 /// that eight can be read from any entry.
@@ -552,6 +559,8 @@ struct Sites {
     max_y: Vec<f32>,
     x: Vec<f64>,
     y: Vec<f64>,
+    /// The readings' ranges, for the circles' test ([`SiteQuery`]).
+    range: Vec<f64>,
 }
 
 impl Sites {
@@ -567,73 +576,74 @@ impl Sites {
                 f32::NEG_INFINITY,
             ],
             Point2::new(f64::NAN, f64::NAN),
+            f64::NAN,
         );
         let site = |k: Option<&u32>| {
             k.and_then(|&k| indexed[k as usize].as_ref())
-                .map_or(none, |c| (f32_box(&c.min, &c.max), c.reading.sensor))
+                .map_or(none, |c| {
+                    (f32_box(&c.min, &c.max), c.reading.sensor, c.reading.range)
+                })
         };
         let all: Vec<_> = (0..items.len() + SITE_LANES)
             .into_par_iter()
             .map(|e| site(items.get(e)))
             .collect();
         Sites {
-            min_x: all.par_iter().map(|(b, _)| b[0]).collect(),
-            min_y: all.par_iter().map(|(b, _)| b[1]).collect(),
-            max_x: all.par_iter().map(|(b, _)| b[2]).collect(),
-            max_y: all.par_iter().map(|(b, _)| b[3]).collect(),
-            x: all.par_iter().map(|(_, s)| s.x).collect(),
-            y: all.par_iter().map(|(_, s)| s.y).collect(),
+            min_x: all.par_iter().map(|(b, ..)| b[0]).collect(),
+            min_y: all.par_iter().map(|(b, ..)| b[1]).collect(),
+            max_x: all.par_iter().map(|(b, ..)| b[2]).collect(),
+            max_y: all.par_iter().map(|(b, ..)| b[3]).collect(),
+            x: all.par_iter().map(|(_, s, _)| s.x).collect(),
+            y: all.par_iter().map(|(_, s, _)| s.y).collect(),
+            range: all.par_iter().map(|&(.., r)| r).collect(),
         }
     }
 
-    /// The entries of `spans` (runs of entries, in order) whose box meets
-    /// `bounds` (as [`boxes_meet`]) and whose sensor is more than 0 and at
-    /// most `sqrt(max2)` from `s` (the squared distance as
-    /// `Vector2::norm_squared` works it out), appended to `out` in order.
-    fn scan(
+    /// The entries of `spans` (runs of entries, in order) that `q` passes
+    /// ([`SiteQuery`]; with `CROSS`, also its circles' test), appended to
+    /// `out` in order; returns how many pass without the circles' test.
+    fn scan<const CROSS: bool>(
         &self,
         spans: &[std::ops::Range<usize>],
-        bounds: &[f32; 4],
-        s: Point2,
-        max2: f64,
+        q: &SiteQuery,
         out: &mut Vec<u32>,
-    ) {
+    ) -> usize {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
             // SAFETY: the CPU has AVX, checked just above.
-            return unsafe { self.scan_avx(spans, bounds, s, max2, out) };
+            return unsafe { self.scan_avx::<CROSS>(spans, q, out) };
         }
-        scan_by(spans, out, |e| self.passing_plain(e, bounds, s, max2));
+        scan_by(spans, out, |e| self.passing_plain::<CROSS>(e, q))
     }
 
     /// [`Sites::scan`] with AVX's test of eight entries at once, and the
     /// loop compiled for AVX around it, so that the test is inlined.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    unsafe fn scan_avx(
+    unsafe fn scan_avx<const CROSS: bool>(
         &self,
         spans: &[std::ops::Range<usize>],
-        bounds: &[f32; 4],
-        s: Point2,
-        max2: f64,
+        q: &SiteQuery,
         out: &mut Vec<u32>,
-    ) {
+    ) -> usize {
         // SAFETY: this function runs only where AVX is.
-        scan_by(spans, out, |e| unsafe {
-            self.passing_avx(e, bounds, s, max2)
-        });
+        scan_by(spans, out, |e| unsafe { self.passing_avx::<CROSS>(e, q) })
     }
 
-    /// Of the eight entries from `at`, those that [`Sites::scan`] keeps, as
-    /// bits (entry `at + l` is bit `l`), entry by entry: what
-    /// [`Sites::passing_avx`] must give, and what runs without AVX.
-    fn passing_plain(&self, at: usize, bounds: &[f32; 4], s: Point2, max2: f64) -> u32 {
-        (0..SITE_LANES).fold(0, |bits, l| {
+    /// Of the eight entries from `at`, those that `q` passes and, of
+    /// those, the ones [`Sites::scan`] keeps, as bits (entry `at + l` is
+    /// bit `l`), entry by entry: what [`Sites::passing_avx`] must give,
+    /// and what runs without AVX.
+    fn passing_plain<const CROSS: bool>(&self, at: usize, q: &SiteQuery) -> (u32, u32) {
+        (0..SITE_LANES).fold((0, 0), |(bits, kept), l| {
             let e = at + l;
             let b = [self.min_x[e], self.min_y[e], self.max_x[e], self.max_y[e]];
-            let d2 = (Point2::new(self.x[e], self.y[e]) - s).norm_squared();
-            let pass = boxes_meet(&b, bounds) & (d2 > 0.0) & (d2 <= max2);
-            bits | u32::from(pass) << l
+            let site = Point2::new(self.x[e], self.y[e]);
+            let d2 = (site - q.sensor).norm_squared();
+            let pass = boxes_meet(&b, &q.bounds) & (d2 > 0.0) & (d2 <= q.max2);
+            let keep = pass
+                && (!CROSS || circles_may_cross(q.sensor, q.range, site, self.range[e], q.cos_min));
+            (bits | u32::from(pass) << l, kept | u32::from(keep) << l)
         })
     }
 
@@ -644,7 +654,7 @@ impl Sites {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     #[inline]
-    unsafe fn passing_avx(&self, at: usize, bounds: &[f32; 4], s: Point2, max2: f64) -> u32 {
+    unsafe fn passing_avx<const CROSS: bool>(&self, at: usize, q: &SiteQuery) -> (u32, u32) {
         use std::arch::x86_64::*;
         assert!(at + SITE_LANES <= self.x.len());
         // SAFETY (every load): entries `at .. at + 8` exist in every
@@ -657,17 +667,24 @@ impl Sites {
                 ps(&self.max_x),
                 ps(&self.max_y),
             ],
-            bounds,
+            &q.bounds,
         );
         if box_bits == 0 {
             // Most groups of eight (readings looking elsewhere).
-            return 0;
+            return (0, 0);
         }
         let (sx, sy, m2, zero) = (
-            _mm256_set1_pd(s.x),
-            _mm256_set1_pd(s.y),
-            _mm256_set1_pd(max2),
+            _mm256_set1_pd(q.sensor.x),
+            _mm256_set1_pd(q.sensor.y),
+            _mm256_set1_pd(q.max2),
             _mm256_setzero_pd(),
+        );
+        // `circles_gap`'s terms of the query's circle.
+        let (ra2, ra_twice, cos_min, sign) = (
+            _mm256_set1_pd(q.range * q.range),
+            _mm256_set1_pd(2.0 * q.range),
+            _mm256_set1_pd(q.cos_min),
+            _mm256_set1_pd(-0.0),
         );
         let near = |h: usize| {
             // SAFETY: entries `at + 4 h .. at + 4 h + 4`, of the eight.
@@ -679,31 +696,69 @@ impl Sites {
                 _mm256_cmp_pd::<_CMP_GT_OQ>(d2, zero),
                 _mm256_cmp_pd::<_CMP_LE_OQ>(d2, m2),
             );
-            _mm256_movemask_pd(pass) as u32
+            let cross = if CROSS {
+                // `|ra^2 + rb^2 - d^2| <= (2 ra) rb cos_min`, as
+                // `circles_may_cross` (the sign of `s - site` squared away).
+                let rb = pd(&self.range);
+                let sum = _mm256_add_pd(ra2, _mm256_mul_pd(rb, rb));
+                let gap = _mm256_andnot_pd(sign, _mm256_sub_pd(sum, d2));
+                let limit = _mm256_mul_pd(_mm256_mul_pd(ra_twice, rb), cos_min);
+                _mm256_and_pd(pass, _mm256_cmp_pd::<_CMP_LE_OQ>(gap, limit))
+            } else {
+                pass
+            };
+            (
+                _mm256_movemask_pd(pass) as u32,
+                _mm256_movemask_pd(cross) as u32,
+            )
         };
-        box_bits & (near(0) | near(1) << 4)
+        let ((p0, c0), (p1, c1)) = (near(0), near(1));
+        (box_bits & (p0 | p1 << 4), box_bits & (c0 | c1 << 4))
     }
 }
 
+/// What the partner search asks of the sites ([`Sites::scan`]): a box that
+/// meets `bounds` (as [`boxes_meet`]), a sensor more than 0 and at most
+/// `sqrt(max2)` from `sensor` (the squared distance as
+/// `Vector2::norm_squared` works it out) and, where asked, a circle that
+/// [`circles_may_cross`] the query's (`sensor`, `range`) at `cos_min`.
+struct SiteQuery {
+    bounds: [f32; 4],
+    sensor: Point2,
+    max2: f64,
+    range: f64,
+    cos_min: f64,
+}
+
 /// The loop of [`Sites::scan`] around a test of eight entries from a
-/// given one (bits of the passing ones); the entries past a span's end
-/// are tested too (the sites' padding is there for the last) and left out.
+/// given one (bits of the passing ones, and of those kept); the entries
+/// past a span's end are tested too (the sites' padding is there for the
+/// last) and left out. Returns how many passed.
 #[inline(always)]
-fn scan_by(spans: &[std::ops::Range<usize>], out: &mut Vec<u32>, passing: impl Fn(usize) -> u32) {
+fn scan_by(
+    spans: &[std::ops::Range<usize>],
+    out: &mut Vec<u32>,
+    passing: impl Fn(usize) -> (u32, u32),
+) -> usize {
+    let mut passed = 0;
     for span in spans {
         let mut e = span.start;
         while e < span.end {
-            let mut bits = passing(e);
+            let (mut bits, mut kept) = passing(e);
             if span.end - e < SITE_LANES {
-                bits &= (1 << (span.end - e)) - 1;
+                let inside = (1 << (span.end - e)) - 1;
+                bits &= inside;
+                kept &= inside;
             }
-            while bits != 0 {
-                out.push((e + bits.trailing_zeros() as usize) as u32);
-                bits &= bits - 1;
+            passed += bits.count_ones() as usize;
+            while kept != 0 {
+                out.push((e + kept.trailing_zeros() as usize) as u32);
+                kept &= kept - 1;
             }
             e += SITE_LANES;
         }
     }
+    passed
 }
 
 /// Whether the reading `c` confirms the point `p` (rule 3): `p` inside
@@ -883,7 +938,6 @@ fn points_in_runs(readings: &[Reading], params: &TbfParams) -> Vec<Vec<Point2>> 
             partners.clear();
             let reach = Vector2::new(max_baseline, max_baseline);
             let s = a.reading.sensor;
-            let query = f32_box(&a.min, &a.max);
             let (x0, x1, y0, y1) = near.range(&(s - reach), &(s + reach));
             // Each reading is listed once, and the pairs are taken
             // from their first reading: those after `i`.
@@ -908,36 +962,66 @@ fn points_in_runs(readings: &[Reading], params: &TbfParams) -> Vec<Vec<Point2>> 
                 }
                 *window = Some((x0, x1, y0, y1));
             }
-            passed.clear();
-            sites.scan(spans, &query, s, max_baseline2, passed);
-            for &e in passed.iter() {
-                let j = near.items[e as usize];
-                let Some(b) = &indexed[j as usize] else {
-                    continue;
-                };
-                if a.min.x > b.max.x || b.min.x > a.max.x || a.min.y > b.max.y || b.min.y > a.max.y
-                {
-                    continue;
-                }
-                partners.push(j);
-            }
-            // Bounded work per reading: an even, deterministic
-            // subsample of the partners, in input order, when there
-            // are too many.
-            let stride = match params.max_partners {
-                Some(k) if k > 0 && partners.len() > k => partners.len().div_ceil(k),
-                _ => 1,
+            let ra = &a.reading;
+            let q = SiteQuery {
+                bounds: f32_box(&a.min, &a.max),
+                sensor: s,
+                max2: max_baseline2,
+                range: ra.range,
+                cos_min: cos_pre,
             };
-            if stride > 1 {
-                partners.sort_unstable();
+            // The partners whose circles may cross, in `partners`. First
+            // the entries that pass the circles' test too, from the
+            // sites: no more than the cap pass without it (every reading
+            // on the 1.05 M-echo floor), so every partner is taken, and
+            // only the readings of the pairs that may cross are read, one
+            // in seven of the partners there.
+            passed.clear();
+            let passing = sites.scan::<true>(spans, &q, passed);
+            let meets = |b: &Indexed| {
+                a.min.x <= b.max.x && b.min.x <= a.max.x && a.min.y <= b.max.y && b.min.y <= a.max.y
+            };
+            match params.max_partners {
+                Some(k) if k > 0 && passing > k => {
+                    passed.clear();
+                    sites.scan::<false>(spans, &q, passed);
+                    for &e in passed.iter() {
+                        let j = near.items[e as usize];
+                        if indexed[j as usize].as_ref().is_some_and(meets) {
+                            partners.push(j);
+                        }
+                    }
+                    // Bounded work per reading: an even, deterministic
+                    // subsample of the partners, in input order, when
+                    // there are too many.
+                    if partners.len() > k {
+                        partners.sort_unstable();
+                        let stride = partners.len().div_ceil(k);
+                        let mut kept = 0;
+                        for at in (0..partners.len()).step_by(stride) {
+                            partners[kept] = partners[at];
+                            kept += 1;
+                        }
+                        partners.truncate(kept);
+                    }
+                    partners.retain(|&j| {
+                        let rb = &indexed[j as usize].as_ref().expect("a partner").reading;
+                        circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre)
+                    });
+                }
+                _ => {
+                    for &e in passed.iter() {
+                        let j = near.items[e as usize];
+                        if indexed[j as usize].as_ref().is_some_and(meets) {
+                            partners.push(j);
+                        }
+                    }
+                }
             }
-            for &j in partners.iter().step_by(stride) {
+            for &j in partners.iter() {
                 let ju = j as usize;
                 let Some(b) = &indexed[ju] else { continue };
-                let (ra, rb) = (&a.reading, &b.reading);
-                if !circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre) {
-                    continue;
-                }
+                let rb = &b.reading;
                 let (pts, m) =
                     crate::geometry::circle_intersections(ra.sensor, ra.range, rb.sensor, rb.range);
                 for p in &pts[..m] {
@@ -1423,52 +1507,100 @@ mod tests {
             .collect();
         let items: Vec<u32> = (0..readings.len() as u32).collect();
         let sites = Sites::of(&items, &indexed);
-        let (mut kept, mut tested) = (0, 0);
+        let (mut passed, mut kept, mut tested, mut on_edge) = (0, 0, 0, 0);
         for (q, a) in indexed.iter().enumerate().take(200) {
             let Some(a) = a else { continue };
-            let s = a.reading.sensor;
-            let mut bounds = f32_box(&a.min, &a.max);
-            let mut max2 = 0.16;
-            if q % 3 == 0 {
+            let mut query = SiteQuery {
+                bounds: f32_box(&a.min, &a.max),
+                sensor: a.reading.sensor,
+                max2: 0.16,
+                range: a.reading.range,
+                cos_min: 10f64.to_radians().cos() + 1e-6,
+            };
+            let e = 100 + q;
+            let site = Point2::new(sites.x[e], sites.y[e]);
+            match q % 4 {
                 // A baseline exactly at the threshold, a box edge exactly
                 // on another's.
-                let e = 100 + q;
-                max2 = (Point2::new(sites.x[e], sites.y[e]) - s).norm_squared();
-                bounds[0] = sites.max_x[e];
+                0 => {
+                    query.max2 = (site - query.sensor).norm_squared();
+                    query.bounds[0] = sites.max_x[e];
+                }
+                // A pair's crossing cosine as the threshold: its test
+                // on the edge, either way by a rounding.
+                1 => {
+                    // Of an entry that passes the rest.
+                    let e = (0..items.len())
+                        .find(|&e| sites.passing_plain::<false>(e, &query).0 & 1 == 1)
+                        .expect("an entry near the query");
+                    let site = Point2::new(sites.x[e], sites.y[e]);
+                    let (gap, scale) = crate::geometry::circles_gap(
+                        query.sensor,
+                        query.range,
+                        site,
+                        sites.range[e],
+                    );
+                    query.cos_min = gap / scale;
+                    on_edge += usize::from(gap == scale * query.cos_min);
+                }
+                2 => query.cos_min = f64::INFINITY,
+                _ => {}
             }
             for at in 0..items.len() {
-                let plain = sites.passing_plain(at, &bounds, s, max2);
+                let plain = sites.passing_plain::<true>(at, &query);
+                let all = sites.passing_plain::<false>(at, &query);
+                assert_eq!(all.0, plain.0);
+                assert_eq!(all.1, all.0, "without the circles, all that pass are kept");
+                assert_eq!(plain.1 & !plain.0, 0, "only entries that pass are kept");
                 #[cfg(target_arch = "x86_64")]
                 if std::arch::is_x86_feature_detected!("avx") {
                     // SAFETY: the CPU has AVX, checked just above.
-                    let avx = unsafe { sites.passing_avx(at, &bounds, s, max2) };
+                    let avx = unsafe { sites.passing_avx::<true>(at, &query) };
                     assert_eq!(avx, plain, "query {q}, entries from {at}");
+                    // SAFETY: as above.
+                    let avx = unsafe { sites.passing_avx::<false>(at, &query) };
+                    assert_eq!(avx, all, "query {q}, entries from {at}");
                 }
-                kept += plain.count_ones();
-                tested += SITE_LANES;
+                passed += plain.0 & 1;
+                kept += plain.1 & 1;
+                tested += 1;
             }
-            // The scan over runs keeps what the lanes keep, in order.
+            // The scan over runs keeps what the lanes keep, in order, and
+            // counts what passes.
             let spans = [0..7, 9..9, 20..300, 2990..3000];
+            let entries = || spans.iter().flat_map(|r| r.clone());
             let mut got = Vec::new();
-            sites.scan(&spans, &bounds, s, max2, &mut got);
-            let want: Vec<u32> = spans
-                .iter()
-                .flat_map(|r| r.clone())
-                .filter(|&e| sites.passing_plain(e, &bounds, s, max2) & 1 == 1)
+            let count = sites.scan::<true>(&spans, &query, &mut got);
+            let want: Vec<u32> = entries()
+                .filter(|&e| sites.passing_plain::<true>(e, &query).1 & 1 == 1)
                 .map(|e| e as u32)
                 .collect();
             assert_eq!(got, want, "query {q}");
+            let want = entries()
+                .filter(|&e| sites.passing_plain::<true>(e, &query).0 & 1 == 1)
+                .count();
+            assert_eq!(count, want, "query {q}");
+            got.clear();
+            assert_eq!(sites.scan::<false>(&spans, &query, &mut got), count);
+            assert_eq!(got.len(), count);
         }
         assert!(
-            kept > 0 && (kept as usize) < tested / 4,
-            "{kept} of {tested}"
+            kept > 0 && kept < passed && passed < tested / 4,
+            "{kept} kept, {passed} passed of {tested}"
+        );
+        assert!(
+            on_edge > 10,
+            "{on_edge} thresholds exactly on a pair's cosine"
         );
         for e in [5, 6] {
-            let p = Point2::new(0.0, 0.0);
-            assert_eq!(
-                sites.passing_plain(e, &[-9.0, -9.0, 9.0, 9.0], p, 9.0) & 1,
-                0
-            );
+            let query = SiteQuery {
+                bounds: [-9.0, -9.0, 9.0, 9.0],
+                sensor: Point2::new(0.0, 0.0),
+                max2: 9.0,
+                range: 1.0,
+                cos_min: f64::INFINITY,
+            };
+            assert_eq!(sites.passing_plain::<false>(e, &query).0 & 1, 0);
         }
     }
 
