@@ -168,11 +168,13 @@ thread_local! {
 }
 
 /// `floor` as an integer without a libm call (baseline x86-64 has no
-/// rounding instruction); exact for |x| < 2^53, saturating beyond.
+/// rounding instruction); exact for |x| < 2^53, saturating beyond (the
+/// cast saturates, and below `i64::MIN` nothing is taken off it), 0 for
+/// NaN.
 #[inline(always)]
 pub(crate) fn floor_i64(x: f64) -> i64 {
     let t = x as i64;
-    t - ((t as f64) > x) as i64
+    t - (((t as f64) > x) & (t != i64::MIN)) as i64
 }
 
 /// `x.clamp(lo, hi)` for `lo <= hi`, without the check of the bounds:
@@ -229,7 +231,7 @@ impl Sinusoid {
         let (v0, v1) = (self.value(s0), self.value(s1));
         let (mut lo, mut hi) = (v0.min(v1), v0.max(v1));
         if self.r > 0.0 {
-            let mut k = floor_i64((s0 - self.phase) / PI) + 1;
+            let mut k = floor_i64((s0 - self.phase) / PI).saturating_add(1);
             loop {
                 let s = self.phase + k as f64 * PI;
                 if s > s1 {
@@ -284,20 +286,20 @@ impl Sinusoid {
             if falling {
                 // Falling: lines in (vb, va], met from the top; entering i - 1.
                 let hi = floor_i64(va).min(max_line);
-                let lo = (floor_i64(vb) + 1).max(0);
+                let lo = floor_i64(vb).saturating_add(1).max(0);
                 let lines = Lines {
                     first: hi,
-                    count: hi + 1 - lo,
+                    count: (hi + 1).saturating_sub(lo),
                     rising: false,
                 };
                 self.push_crossings(&lines, inv_r, (base, a, b), out);
             } else {
                 // Rising: lines in (va, vb], met from the bottom; entering i.
-                let lo = (floor_i64(va) + 1).max(0);
+                let lo = floor_i64(va).saturating_add(1).max(0);
                 let hi = floor_i64(vb).min(max_line);
                 let lines = Lines {
                     first: lo,
-                    count: hi + 1 - lo,
+                    count: (hi + 1).saturating_sub(lo),
                     rising: true,
                 };
                 self.push_crossings(&lines, inv_r, (base, a, b), out);
@@ -803,6 +805,50 @@ mod tests {
             big.len(),
             near.len()
         );
+    }
+
+    #[test]
+    fn arcs_whose_coordinates_no_cell_index_holds_give_cells_of_the_grid_without_overflow() {
+        // Arcs built by hand, finite and well formed but tens of orders of
+        // magnitude larger than any grid: their coordinates in cells lie
+        // beyond i64 (floor of -1e22 once overflowed, a panic in debug
+        // builds, and lines 2^63 up gave a count from a wrapped bound).
+        let g = spec(200, 200);
+        let mut cells = Vec::new();
+        for (cx, cy, r, start, end) in [
+            (-1e20, 0.0, 1e20, -0.001, 0.001),
+            (1e20, 0.0, 1e20, 3.1405, 3.1425),
+            (0.0, -1e20, 1e20, 1.5698, 1.5718),
+            (0.0, 0.0, 1e20, 0.0, 0.001),
+            (-1e20, 1e20, 1e20, 0.001, 6.2),
+            (1.0, 1.0, 1e300, -1.0, 1.0),
+            (-1e300, 1e300, 0.5, 0.0, 6.2),
+        ] {
+            let arc = Arc {
+                centre: Point2::new(cx, cy),
+                a: r,
+                b: r,
+                axis: 0.0,
+                start,
+                end,
+            };
+            cells.clear();
+            rasterize_arc(&arc, &g, &mut cells);
+            let mut seen = cells.clone();
+            seen.sort_unstable();
+            seen.dedup();
+            assert_eq!(seen.len(), cells.len(), "{arc:?}: a cell twice");
+            assert!(cells.iter().all(|&c| c < g.len()), "{arc:?}");
+        }
+        for x in [-1e22, -9.3e18, f64::MIN, -f64::MAX / 3.0] {
+            assert_eq!(floor_i64(x), i64::MIN, "{x}");
+        }
+        for x in [1e22, 9.3e18, f64::MAX] {
+            assert_eq!(floor_i64(x), i64::MAX, "{x}");
+        }
+        assert_eq!(floor_i64(f64::NAN), 0);
+        assert_eq!(floor_i64(-0.5), -1);
+        assert_eq!(floor_i64(-2.0), -2);
     }
 
     #[test]
