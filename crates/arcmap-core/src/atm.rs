@@ -291,9 +291,12 @@ impl Default for AtmParams {
 /// On the office floor of `benches/scale.rs` at 1.05 M arcs the 16 most
 /// recent partners find 97.1 % of the true faces (every pair: 99.0 %, in
 /// twenty times the time and eleven times the memory; 32 partners: 97.2
-/// %, in 73 % more time); the thesis's rooms have arcs with up to 105
-/// partners, so their exact maps need `None` (which `arcmap reproduce`
-/// sets).
+/// %, in 73 % more time). Fewer trade the cells' accuracy for time: 8
+/// partners find 97.3 % in 70 % of the time, 4 partners 97.5 % in half,
+/// with more cells marked and a mean cell error of 12.3 and 12.7 cm
+/// against 11.8 cm (docs/large-worlds.md, stop 31). The thesis's rooms
+/// have arcs with up to 105 partners, so their exact maps need `None`
+/// (which `arcmap reproduce` sets).
 pub const DEFAULT_MAX_PARTNERS: usize = 16;
 
 /// The default transversality threshold, degrees.
