@@ -226,13 +226,16 @@ impl Sinusoid {
     }
 
     /// Range of the coordinate over `[s0, s1]`: the ends and any extremum
-    /// (`s = phase + k pi`) inside.
+    /// (`s = phase + k pi`) inside. Two extrema in a row are the sinusoid's
+    /// whole range, so no more are looked at (with a NaN phase, from
+    /// semi-axes too large for cells of this size, no `s` would pass the
+    /// end and the search would not stop).
     fn range(&self, s0: f64, s1: f64) -> (f64, f64) {
         let (v0, v1) = (self.value(s0), self.value(s1));
         let (mut lo, mut hi) = (v0.min(v1), v0.max(v1));
         if self.r > 0.0 {
             let mut k = floor_i64((s0 - self.phase) / PI).saturating_add(1);
-            loop {
+            for _ in 0..2 {
                 let s = self.phase + k as f64 * PI;
                 if s > s1 {
                     break;
@@ -245,7 +248,7 @@ impl Sinusoid {
                 };
                 lo = lo.min(v);
                 hi = hi.max(v);
-                k += 1;
+                k = k.saturating_add(1);
             }
         }
         (lo, hi)
@@ -528,6 +531,11 @@ fn rasterize_arc_tied(arc: &Arc, spec: &GridSpec, out: &mut Vec<usize>, tie: f64
     let (w, h) = (spec.width as f64, spec.height as f64);
     if xhi < 0.0 || ylo > h || yhi < 0.0 || xlo > w {
         return; // entirely outside the grid
+    }
+    if ![xlo, xhi, ylo, yhi, s0, s1].iter().all(|v| v.is_finite()) {
+        // Beyond what an f64 counts in cells of this size, or a start so
+        // far from the axis that their difference overflows.
+        return;
     }
 
     let first_new = out.len();
@@ -849,6 +857,64 @@ mod tests {
         assert_eq!(floor_i64(f64::NAN), 0);
         assert_eq!(floor_i64(-0.5), -1);
         assert_eq!(floor_i64(-2.0), -2);
+    }
+
+    #[test]
+    fn arcs_too_large_for_an_f64_count_of_cells_give_no_cells_and_end() {
+        // Finite and well formed, but their semi-axes or parameters in
+        // cells overflow: a NaN phase (an infinite semi-axis times a zero
+        // sine) or a NaN start (the start less an axis, both near f64::MAX)
+        // made the search for the span's extrema loop for ever.
+        let arc = |cx: f64, r: f64, axis: f64, start: f64, end: f64| Arc {
+            centre: Point2::new(cx, 0.5),
+            a: r,
+            b: r,
+            axis,
+            start,
+            end,
+        };
+        let mut cells = Vec::new();
+        for (arc, g) in [
+            (arc(0.5, f64::MAX, 0.0, -0.1, 0.1), spec(100, 100)),
+            (arc(0.5, 1e300, 0.0, 0.0, 1.0), spec(100, 100)),
+            (
+                arc(0.5, 0.4, f64::MAX, -f64::MAX, -f64::MAX / 2.0),
+                spec(100, 100),
+            ),
+            (
+                arc(0.5, 1e10, 0.0, -0.1, 0.1),
+                GridSpec::new(Point2::new(0.0, 0.0), 1e-300, 100, 100).unwrap(),
+            ),
+        ] {
+            cells.clear();
+            rasterize_arc(&arc, &g, &mut cells);
+            assert!(cells.is_empty(), "{arc:?}: {cells:?}");
+        }
+        // The same walk for an arc an f64 can count: two extrema are the
+        // whole range, whatever the span.
+        let s = Sinusoid::new(10.0, 3.0, 4.0);
+        for (s0, s1) in [
+            (0.0, 0.1),
+            (0.0, 3.0),
+            (-1.0, 6.0),
+            (0.0, 1e6),
+            (-50.0, 50.0),
+        ] {
+            let (lo, hi) = s.range(s0, s1);
+            let samples = (0..=20_000).map(|k| s.value(s0 + (s1 - s0) * k as f64 / 20_000.0));
+            let (slo, shi) = samples.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+            assert!(
+                lo <= slo && hi >= shi,
+                "{s0}..{s1}: {lo}..{hi} against {slo}..{shi}"
+            );
+            if s1 - s0 >= TAU {
+                assert_eq!((lo, hi), (s.c - s.r, s.c + s.r), "{s0}..{s1}");
+            } else {
+                assert!(slo - lo < 1e-6 && hi - shi < 1e-6, "{s0}..{s1}");
+            }
+        }
     }
 
     #[test]
