@@ -981,42 +981,38 @@ fn points_in_runs(readings: &[Reading], params: &TbfParams) -> Vec<Vec<Point2>> 
             let meets = |b: &Indexed| {
                 a.min.x <= b.max.x && b.min.x <= a.max.x && a.min.y <= b.max.y && b.min.y <= a.max.y
             };
-            match params.max_partners {
-                Some(k) if k > 0 && passing > k => {
-                    passed.clear();
-                    sites.scan::<false>(spans, &q, passed);
-                    for &e in passed.iter() {
-                        let j = near.items[e as usize];
-                        if indexed[j as usize].as_ref().is_some_and(meets) {
-                            partners.push(j);
-                        }
-                    }
-                    // Bounded work per reading: an even, deterministic
-                    // subsample of the partners, in input order, when
-                    // there are too many.
-                    if partners.len() > k {
-                        partners.sort_unstable();
-                        let stride = partners.len().div_ceil(k);
-                        let mut kept = 0;
-                        for at in (0..partners.len()).step_by(stride) {
-                            partners[kept] = partners[at];
-                            kept += 1;
-                        }
-                        partners.truncate(kept);
-                    }
-                    partners.retain(|&j| {
+            // A reading whose cap may bite takes its stride over every
+            // partner, as without the circles' test: scanned again so.
+            let cap = params.max_partners.filter(|&k| k > 0 && passing > k);
+            if cap.is_some() {
+                passed.clear();
+                sites.scan::<false>(spans, &q, passed);
+            }
+            for &e in passed.iter() {
+                let j = near.items[e as usize];
+                if indexed[j as usize].as_ref().is_some_and(meets) {
+                    partners.push(j);
+                }
+            }
+            if let Some(k) = cap {
+                // Bounded work per reading: an even, deterministic
+                // subsample of the partners, in input order, when there
+                // are too many.
+                let stride = if partners.len() > k {
+                    partners.sort_unstable();
+                    partners.len().div_ceil(k)
+                } else {
+                    1
+                };
+                let mut at = 0;
+                partners.retain(|&j| {
+                    let on_stride = at % stride == 0;
+                    at += 1;
+                    on_stride && {
                         let rb = &indexed[j as usize].as_ref().expect("a partner").reading;
                         circles_may_cross(ra.sensor, ra.range, rb.sensor, rb.range, cos_pre)
-                    });
-                }
-                _ => {
-                    for &e in passed.iter() {
-                        let j = near.items[e as usize];
-                        if indexed[j as usize].as_ref().is_some_and(meets) {
-                            partners.push(j);
-                        }
                     }
-                }
+                });
             }
             for &j in partners.iter() {
                 let ju = j as usize;
