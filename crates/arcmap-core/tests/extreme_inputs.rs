@@ -14,14 +14,12 @@ use arcmap_core::grid::GridSpec;
 use arcmap_core::tbf::{self, Reading, TbfParams};
 use arcmap_core::Point2;
 
-/// xorshift64: the draws are the same on every run.
-fn draws(mut state: u64) -> impl FnMut() -> u64 {
-    move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    }
+mod common;
+
+/// The draws of [`common::Xorshift`] from `seed`.
+fn draws(seed: u64) -> impl FnMut() -> u64 {
+    let mut rng = common::Xorshift(seed);
+    move || rng.next_u64()
 }
 
 /// Finite values from tiny to `f64::MAX`, of both signs, with a few

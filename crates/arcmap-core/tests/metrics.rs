@@ -13,6 +13,8 @@ use arcmap_core::metrics::{
 use arcmap_core::world::{Scoring, Strip, StripLines};
 use arcmap_core::{Aabb, BinaryMap, GridSpec, Map, Point2, World};
 
+mod common;
+
 const X: usize = 360;
 const Y: usize = 210;
 
@@ -367,13 +369,8 @@ fn cell_by_cell<T: arcmap_core::Occupancy>(map: &Map<T>, world: &World) -> Measu
 /// itself and the truth a cell off, binary and graded.
 fn assorted_maps(spec: GridSpec, truth: &[bool]) -> Vec<arcmap_core::ProcessedMap> {
     use arcmap_core::ProcessedMap;
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = common::Xorshift(0x9E37_79B9_7F4A_7C15);
+    let mut next = move || rng.unit();
     let mut maps = vec![
         ProcessedMap::Binary(BinaryMap::empty(spec)),
         ProcessedMap::Binary(BinaryMap::from_bools(spec, truth).unwrap()),
